@@ -1,0 +1,35 @@
+# hvr — headless hybrid volume renderer. One static library per module; the links are the
+# dependency graph of shared/DESIGN.md (app -> raycast -> core).
+cmake_minimum_required(VERSION 3.25)
+project(hvr VERSION 0.1.0 LANGUAGES CXX)
+
+set(CMAKE_CXX_STANDARD 20)
+set(CMAKE_CXX_STANDARD_REQUIRED ON)
+set(CMAKE_CXX_EXTENSIONS OFF)
+if(NOT CMAKE_BUILD_TYPE)
+  set(CMAKE_BUILD_TYPE Release)
+endif()
+
+option(HVR_WERROR "Treat warnings as errors (on in CI)" OFF)
+add_compile_options(-Wall -Wextra -Wpedantic -Wshadow -Wconversion -Wno-sign-conversion)
+if(HVR_WERROR)
+  add_compile_options(-Werror)
+endif()
+
+find_package(glm REQUIRED)
+find_package(nlohmann_json 3 REQUIRED)
+find_package(CLI11 REQUIRED)
+find_package(OpenImageIO REQUIRED)
+find_package(NIFTI REQUIRED)
+find_package(ZLIB REQUIRED)
+find_package(OpenMP REQUIRED)
+find_package(GTest REQUIRED)
+find_package(benchmark REQUIRED)
+
+add_subdirectory(core)
+add_subdirectory(raycast)
+add_subdirectory(app)
+
+enable_testing()
+add_subdirectory(tests)
+add_subdirectory(bench)

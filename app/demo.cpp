@@ -1,0 +1,126 @@
+// hvr demo: the built-in Marschner–Lobb phantom through every method and quality setting,
+// measured against the analytic ground truth: images, a contact sheet and a table.
+#include <cstdio>
+#include <filesystem>
+#include <iostream>
+
+#include "app/commands.h"
+#include "app/common.h"
+#include "core/errors.h"
+#include "core/io/volume_io.h"
+
+namespace hvr::app {
+
+namespace {
+
+// Box-filtered downsample by an integer factor (for the contact sheet).
+Image downsample(const Image& in, int factor) {
+  Image out(in.width() / factor, in.height() / factor);
+  for (int y = 0; y < out.height(); ++y)
+    for (int x = 0; x < out.width(); ++x) {
+      glm::vec4 s(0.0f);
+      for (int j = 0; j < factor; ++j)
+        for (int i = 0; i < factor; ++i) s += in.at(x * factor + i, y * factor + j);
+      out.at(x, y) = s / static_cast<float>(factor * factor);
+    }
+  return out;
+}
+
+Image contact_sheet(const std::vector<Image>& images, int columns) {
+  const int w = images.front().width(), h = images.front().height(), gap = 4;
+  const int rows = (static_cast<int>(images.size()) + columns - 1) / columns;
+  Image sheet(columns * (w + gap) + gap, rows * (h + gap) + gap, glm::vec4(0.25f, 0.25f, 0.25f, 1.0f));
+  for (std::size_t n = 0; n < images.size(); ++n) {
+    const int ox = gap + static_cast<int>(n % columns) * (w + gap), oy = gap + static_cast<int>(n / columns) * (h + gap);
+    for (int y = 0; y < h; ++y)
+      for (int x = 0; x < w; ++x) {
+        const glm::vec4 p = images[n].at(x, y);
+        sheet.at(ox + x, oy + y) = glm::vec4(glm::vec3(p), 1.0f);  // over black, opaque
+      }
+  }
+  return sheet;
+}
+
+}  // namespace
+
+void add_demo_command(CLI::App& app) {
+  struct Args {
+    std::string output = "demo-out";
+    int size = 41, image = 512, threads = 0, frames = 3;
+  };
+  auto args = std::make_shared<Args>();
+  auto* cmd = app.add_subcommand("demo", "The built-in phantom through every method: images, sheet and table");
+  cmd->add_option("-o,--output", args->output, "Output folder (default demo-out)");
+  cmd->add_option("--size", args->size, "Phantom grid size per axis (default 41)")->check(CLI::Range(2, 1024));
+  cmd->add_option("--image", args->image, "Image width and height (default 512)")->check(CLI::Range(16, 4096));
+  cmd->add_option("--threads", args->threads, "Worker threads (0: all cores)")->check(CLI::Range(0, 1024));
+  cmd->add_option("--frames", args->frames, "Timed frames per method (after 2 warm-ups)")->check(CLI::Range(1, 100));
+  cmd->callback([args] {
+    const std::filesystem::path dir = args->output;
+    std::filesystem::create_directories(dir);
+    struct Case {
+      std::string file, mode;
+      nlohmann::json extra;
+    };
+    // Three modes of the same phantom; DVR is the speed-versus-error sweep.
+    const std::vector<Case> cases = {
+        {"dvr", "dvr", nlohmann::json::object()},
+        {"mip", "mip", nlohmann::json::object()},
+        {"iso", "iso", {{"iso", {{"value", 0.5}}}, {"shading", {{"model", "phong"}}}}},
+    };
+    struct Setting {
+      std::string label;
+      std::string method;
+      nlohmann::json options;
+    };
+    const std::vector<Setting> settings = {
+        {"raycast step 1", "raycast", {{"step", 1.0}}},
+        {"raycast step 0.5", "raycast", {{"step", 0.5}}},
+        {"raycast step 0.25", "raycast", {{"step", 0.25}}},
+        {"raycast step 0.25 ert 0.998 ess", "raycast",
+         {{"step", 0.25}, {"early_termination", 0.998}, {"empty_space_skipping", true}}},
+        {"raycast step 0.1", "raycast", {{"step", 0.1}}},
+    };
+    std::vector<Image> sheet_images;
+    nlohmann::json all = nlohmann::json::object();
+    std::string markdown = "# hvr demo\n\nMarschner–Lobb " + std::to_string(args->size) + "^3, " +
+                           std::to_string(args->image) + "^2, errors against raycast-analytic step 0.05.\n";
+    for (const auto& c : cases) {
+      nlohmann::json doc = default_scene_json(args->size);
+      doc["mode"] = c.mode;
+      doc["image"] = {{"width", args->image}, {"height", args->image}};
+      for (auto it = c.extra.begin(); it != c.extra.end(); ++it) doc[it.key()] = it.value();
+      const Scene scene = parse_scene(doc, "<demo " + c.file + ">", dir);
+      std::cerr << "demo " << c.file << ": reference (raycast-analytic step 0.05) ...\n";
+      const TimedRender ref = render_timed(scene, "raycast-analytic", {{"step", 0.05}}, args->threads, 1, 0);
+      io::write_image(ref.image, dir / (c.file + "_reference.png"));
+      sheet_images.push_back(downsample(ref.image, std::max(1, args->image / 256)));
+      std::vector<ComparisonRow> rows;
+      for (std::size_t i = 0; i < settings.size(); ++i) {
+        const auto& s = settings[i];
+        std::cerr << "demo " << c.file << ": " << s.label << " ...\n";
+        TimedRender r = render_timed(scene, s.method, s.options, args->threads, args->frames, 2);
+        if (r.image.non_finite_count() != 0)
+          throw RuntimeError("demo: " + s.label + " produced non-finite pixels");
+        ImageError e = compare_images(r.image, ref.image);
+        const std::string stem = c.file + "_" + std::to_string(i);
+        io::write_image(r.image, dir / (stem + ".png"));
+        io::write_image(difference_image(r.image, ref.image), dir / (stem + "_diff_x10.png"));
+        if (i == 2) sheet_images.push_back(downsample(r.image, std::max(1, args->image / 256)));
+        rows.push_back({s.label, std::move(r), e});
+      }
+      const std::string table = format_table(rows, "raycast-analytic step 0.05");
+      std::cout << "\n== " << c.file << " ==\n" << table;
+      markdown += "\n## " + c.file + "\n\n```\n" + table + "```\n";
+      io::write_text_atomic(dir / (c.file + "_table.csv"), rows_to_csv(rows));
+      all[c.file] = rows_to_json(rows);
+    }
+    io::write_image(contact_sheet(sheet_images, 2), dir / "sheet.png");
+    markdown += "\n`sheet.png`: one row per mode (dvr, mip, iso); left the analytic reference, right raycast step 0.25.\n";
+    io::write_text_atomic(dir / "table.json", all.dump(2) + "\n");
+    io::write_text_atomic(dir / "README.md", markdown);
+    std::cout << "\nwrote " << (dir / "sheet.png").string() << ", tables and images in " << dir.string() << "\n";
+  });
+}
+
+}  // namespace hvr::app

@@ -1,0 +1,48 @@
+// hvr info: what a volume file holds, and what this build offers (methods, phantoms).
+#include <cstdio>
+#include <iostream>
+
+#include "app/commands.h"
+#include "app/common.h"
+#include "core/errors.h"
+#include "core/io/volume_io.h"
+#include "core/phantoms/phantoms.h"
+
+namespace hvr::app {
+
+void add_info_command(CLI::App& app) {
+  struct Args {
+    std::string file;
+  };
+  auto args = std::make_shared<Args>();
+  auto* cmd = app.add_subcommand("info", "Describe a volume file (or, with no file, the methods and phantoms)");
+  cmd->add_option("file", args->file, "Volume file: .nii, .nii.gz, .nrrd, .nhdr, .raw (+ .json sidecar), .vtk");
+  cmd->callback([args] {
+    if (args->file.empty()) {
+      std::cout << "methods:";
+      for (const auto& m : registered_methods()) std::cout << " " << m;
+      std::cout << "\nphantoms:";
+      for (const auto& p : phantoms::phantom_names()) std::cout << " " << p;
+      std::cout << "\n";
+      return;
+    }
+    const Volume v = io::read_volume(args->file);
+    const auto& r = v.range();
+    std::printf("file:       %s\n", args->file.c_str());
+    std::printf("dimensions: %d x %d x %d (%zu voxels)\n", v.dims().x, v.dims().y, v.dims().z, v.voxel_count());
+    std::printf("type:       %s (%zu bytes in memory)\n", std::string(to_string(v.type())).c_str(), v.size_bytes());
+    std::printf("spacing:    %g %g %g\n", v.spacing().x, v.spacing().y, v.spacing().z);
+    std::printf("origin:     %g %g %g\n", v.origin().x, v.origin().y, v.origin().z);
+    std::printf("extent:     %g x %g x %g (world units, voxel centre to voxel centre)\n",
+                v.world_max().x - v.world_min().x, v.world_max().y - v.world_min().y, v.world_max().z - v.world_min().z);
+    std::printf("range:      %.9g .. %.9g (finite values)\n", r.min, r.max);
+    std::printf("non-finite: %zu NaN, %zu +Inf, %zu -Inf", r.nan_count, r.pos_inf_count, r.neg_inf_count);
+    if (r.nan_count + r.pos_inf_count + r.neg_inf_count > 0)
+      std::printf(" (rendered as: NaN and -Inf -> the window's low end s = 0, +Inf -> its high end s = 1)");
+    std::printf("\n");
+    if (glm::any(glm::lessThan(v.dims(), glm::ivec3(2))))
+      std::printf("note:       an extent of 1 spans no cells; every method renders only the background\n");
+  });
+}
+
+}  // namespace hvr::app

@@ -1,0 +1,35 @@
+// hvr: the command line. Exit codes: 0 success, 1 runtime failure, 2 bad input.
+#include <cstdio>
+#include <exception>
+
+#include "app/commands.h"
+#include "app/common.h"
+#include "core/errors.h"
+
+int main(int argc, char** argv) {
+  CLI::App app{"hvr — headless hybrid volume renderer: every method, one scene, one reference"};
+  app.require_subcommand(1);
+  hvr::app::register_all_methods();
+  hvr::app::add_render_command(app);
+  hvr::app::add_compare_command(app);
+  hvr::app::add_info_command(app);
+  hvr::app::add_demo_command(app);
+  try {
+    app.parse(argc, argv);
+  } catch (const CLI::CallForHelp& e) {
+    return app.exit(e);
+  } catch (const CLI::CallForAllHelp& e) {
+    return app.exit(e);
+  } catch (const CLI::ParseError& e) {
+    if (e.get_exit_code() == 0) return app.exit(e);
+    std::fprintf(stderr, "hvr: %s\n", e.what());
+    return 2;
+  } catch (const hvr::InputError& e) {
+    std::fprintf(stderr, "%s\n", e.what());
+    return 2;
+  } catch (const std::exception& e) {
+    std::fprintf(stderr, "hvr: error: %s\n", e.what());
+    return 1;
+  }
+  return 0;
+}

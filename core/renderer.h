@@ -1,0 +1,53 @@
+// The interface every method implements, and the method registry behind make_renderer.
+#pragma once
+
+#include <cstdint>
+#include <functional>
+#include <memory>
+#include <string>
+#include <string_view>
+#include <utility>
+#include <vector>
+
+#include <nlohmann/json.hpp>
+
+#include "core/camera.h"
+#include "core/image.h"
+#include "core/scene.h"
+
+namespace hvr {
+
+// What one frame cost, by phase, and how much work it did.
+struct FrameStats {
+  std::vector<std::pair<std::string, double>> phases_ms;  // e.g. {"rays", 3.1}
+  std::uint64_t samples = 0, voxels = 0, fragments = 0;
+  double total_ms() const;
+};
+
+class Renderer {
+ public:
+  virtual ~Renderer() = default;
+  virtual std::string_view name() const = 0;
+  virtual void prepare(const Scene& scene) = 0;                   // preprocessing, timed apart
+  virtual Image render(const View& view, FrameStats& stats) = 0;  // one frame for one view
+};
+
+// A method's own options: the scene's "method" object less "name", plus the run's settings.
+struct MethodOptions {
+  nlohmann::json json = nlohmann::json::object();
+  std::string file = "<options>";   // names the scene file in messages
+  int threads = 0;                  // 0: all hardware threads
+};
+
+using RendererFactory = std::function<std::unique_ptr<Renderer>(const MethodOptions&)>;
+
+// Registers a method under its stable name (DESIGN.md's table). Each module has a
+// register_methods() that app/ and the tests call once.
+void register_method(std::string name, std::string help, RendererFactory factory);
+std::vector<std::string> registered_methods();
+std::string method_help(std::string_view method);
+// Throws InputError naming `method.name` in options.file for an unknown method, and whatever
+// the factory throws for a bad option.
+std::unique_ptr<Renderer> make_renderer(std::string_view method, const MethodOptions& options);
+
+}  // namespace hvr

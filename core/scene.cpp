@@ -1,0 +1,211 @@
+// Scene files: JSON with documented defaults (docs/scene-format.md) and strict validation.
+#include "core/scene.h"
+
+#include <cmath>
+#include <fstream>
+#include <sstream>
+
+#include "core/errors.h"
+#include "core/io/volume_io.h"
+#include "core/json_reader.h"
+
+namespace hvr {
+
+std::string_view to_string(Mode mode) {
+  switch (mode) {
+    case Mode::kDvr: return "dvr";
+    case Mode::kMip: return "mip";
+    case Mode::kIso: return "iso";
+  }
+  return "?";
+}
+
+namespace {
+
+// A fixed-length array of finite numbers in [lo, hi].
+template <int N>
+glm::vec<N, double> read_vector(JsonReader& r, std::string_view key, glm::vec<N, double> fallback,
+                                double lo = -1e30, double hi = 1e30) {
+  const auto& j = r.raw(key);
+  if (j.is_null()) return fallback;
+  if (!j.is_array() || j.size() != N) r.fail(key, "expected an array of " + std::to_string(N) + " numbers");
+  glm::vec<N, double> v;
+  for (int i = 0; i < N; ++i) {
+    if (!j[i].is_number()) r.fail(key, "element " + std::to_string(i) + " is not a number");
+    v[i] = j[i].get<double>();
+    if (!std::isfinite(v[i]) || v[i] < lo || v[i] > hi) {
+      std::ostringstream out;
+      out << "element " << i << " = " << v[i] << " is outside [" << lo << ", " << hi << "]";
+      r.fail(key, out.str());
+    }
+  }
+  return v;
+}
+
+void read_volume_section(Scene& scene, JsonReader volume, const std::filesystem::path& base) {
+  const bool has_file = volume.has("file"), has_phantom = volume.has("phantom");
+  if (has_file == has_phantom)
+    throw InputError(scene.file + ": volume: give exactly one of \"file\" or \"phantom\"");
+  std::optional<ValueWindow> window;
+  if (has_file) {
+    std::filesystem::path path = volume.string("file", "");
+    if (path.is_relative()) path = base / path;
+    auto v = std::make_shared<Volume>(io::read_volume(path));
+    const auto& range = v->range();
+    window = ValueWindow{range.min, range.max};
+    scene.volume_name = path.filename().string();
+    scene.volume = std::move(v);
+    if (volume.has("labels")) {
+      std::filesystem::path labels = volume.string("labels", "");
+      if (labels.is_relative()) labels = base / labels;
+      auto l = std::make_shared<Volume>(io::read_volume(labels));
+      if (l->dims() != scene.volume->dims())
+        volume.fail("labels", "dimensions differ from the volume's");
+      scene.labels = std::move(l);
+    }
+  } else {
+    const std::string name = volume.string("phantom", "");
+    const int size = volume.integer("size", 41, 2, 1024);
+    auto ph = phantoms::make_phantom(name, size, scene.file + ": volume.phantom");
+    window = ph.window;
+    scene.volume_name = name;
+    scene.analytic = ph.field;
+    if (ph.labels) scene.labels = std::make_shared<Volume>(std::move(*ph.labels));
+    scene.volume = std::make_shared<Volume>(std::move(ph.volume));
+  }
+  if (volume.has("range")) {
+    const auto r = read_vector<2>(volume, "range", glm::dvec2(0.0));
+    if (!(r.y > r.x)) volume.fail("range", "needs low < high");
+    window = ValueWindow{r.x, r.y};
+  }
+  scene.window = *window;
+  volume.finish();
+}
+
+TransferFunction read_transfer_function(JsonReader tf) {
+  const auto& pts = tf.raw("points");
+  if (pts.is_null()) return TransferFunction();
+  const std::string where = tf.where("points");
+  if (!pts.is_array()) throw InputError(where + ": expected an array of [s, r, g, b, a] rows");
+  std::vector<TfPoint> points;
+  for (std::size_t i = 0; i < pts.size(); ++i) {
+    const auto& row = pts[i];
+    const std::string at = where + "[" + std::to_string(i) + "]";
+    if (!row.is_array() || row.size() != 5) throw InputError(at + ": expected [s, r, g, b, a]");
+    double v[5];
+    for (int c = 0; c < 5; ++c) {
+      if (!row[c].is_number()) throw InputError(at + ": element " + std::to_string(c) + " is not a number");
+      v[c] = row[c].get<double>();
+    }
+    points.push_back({v[0], {v[1], v[2], v[3], v[4]}});
+  }
+  return TransferFunction(std::move(points), where);
+}
+
+}  // namespace
+
+View Scene::view() const {
+  return make_view(camera, volume->world_min(), volume->world_max(), width, height);
+}
+
+nlohmann::json default_scene_json(int size) {
+  return {
+      {"volume", {{"phantom", "marschner-lobb"}, {"size", size}}},
+      {"transfer_function",
+       {{"points",
+         {{0.0, 0.0, 0.0, 0.0, 0.0},
+          {0.3, 0.2, 0.4, 1.0, 0.0},
+          {0.5, 1.0, 0.9, 0.5, 0.1},
+          {0.7, 1.0, 0.4, 0.1, 0.3},
+          {1.0, 1.0, 0.2, 0.1, 0.5}}}}},
+      {"camera", {{"azimuth", 30}, {"elevation", 20}}},
+      {"image", {{"width", 512}, {"height", 512}}},
+      {"method", {{"name", "raycast"}}},
+  };
+}
+
+Scene parse_scene(const nlohmann::json& doc, const std::string& file, const std::filesystem::path& base) {
+  Scene scene;
+  scene.file = file;
+  JsonReader root(doc, file, "");
+  if (!root.has("volume")) throw InputError(file + ": volume: required (\"file\" or \"phantom\")");
+  read_volume_section(scene, root.object("volume"), base);
+
+  auto tf = root.object("transfer_function");
+  scene.transfer_function = read_transfer_function(tf);
+  scene.reference_length = tf.number("reference_length", scene.volume->min_spacing(), 1e-12, 1e12);
+  if (!(scene.reference_length > 0.0)) tf.fail("reference_length", "must be positive");
+  tf.finish();
+
+  const std::string mode = root.choice("mode", "dvr", {"dvr", "mip", "iso"});
+  scene.mode = mode == "mip" ? Mode::kMip : mode == "iso" ? Mode::kIso : Mode::kDvr;
+  auto iso = root.object("iso");
+  scene.iso_value = static_cast<float>(iso.number("value", 0.5, 0.0, 1.0));
+  scene.iso_color = glm::vec3(read_vector<3>(iso, "color", glm::dvec3(0.9), 0.0, 1.0));
+  iso.finish();
+
+  if (root.has("shading")) {
+    auto sh = root.object("shading");
+    sh.choice("model", "phong", {"phong"});
+    scene.shading.enabled = true;
+    scene.shading.ambient = static_cast<float>(sh.number("ambient", scene.shading.ambient, 0.0, 1.0));
+    scene.shading.diffuse = static_cast<float>(sh.number("diffuse", scene.shading.diffuse, 0.0, 1.0));
+    scene.shading.specular = static_cast<float>(sh.number("specular", scene.shading.specular, 0.0, 1.0));
+    scene.shading.shininess = static_cast<float>(sh.number("shininess", scene.shading.shininess, 1.0, 1024.0));
+    const auto light = read_vector<3>(sh, "light_direction", glm::dvec3(scene.shading.light_direction_view));
+    if (glm::length(light) < 1e-9) sh.fail("light_direction", "must not be the zero vector");
+    scene.shading.light_direction_view = glm::vec3(glm::normalize(light));
+    sh.finish();
+  }
+
+  auto cam = root.object("camera");
+  scene.camera.projection =
+      cam.choice("projection", "orthographic", {"orthographic", "perspective"}) == "perspective"
+          ? Projection::kPerspective : Projection::kOrthographic;
+  scene.camera.azimuth_deg = cam.number("azimuth", 0.0, -3600.0, 3600.0);
+  scene.camera.elevation_deg = cam.number("elevation", 0.0, -90.0, 90.0);
+  scene.camera.roll_deg = cam.number("roll", 0.0, -3600.0, 3600.0);
+  scene.camera.zoom = cam.number("zoom", 1.0, 1e-3, 1e3);
+  scene.camera.fov_y_deg = cam.number("fov_y", 30.0, 1e-3, 179.0);
+  if (cam.has("eye")) scene.camera.eye = read_vector<3>(cam, "eye", glm::dvec3(0.0));
+  if (cam.has("target")) scene.camera.target = read_vector<3>(cam, "target", glm::dvec3(0.0));
+  if (cam.has("up")) scene.camera.up = read_vector<3>(cam, "up", glm::dvec3(0.0, 1.0, 0.0));
+  if ((scene.camera.target || scene.camera.up) && !scene.camera.eye)
+    cam.fail(scene.camera.target ? "target" : "up", "needs camera.eye as well");
+  cam.finish();
+
+  auto img = root.object("image");
+  scene.width = img.integer("width", 256, 1, 16384);
+  scene.height = img.integer("height", 256, 1, 16384);
+  scene.background = glm::vec4(read_vector<4>(img, "background", glm::dvec4(0.0), 0.0, 1.0));
+  if (glm::any(glm::greaterThan(glm::vec3(scene.background), glm::vec3(scene.background.a))))
+    img.fail("background", "is associated RGBA: r, g, b must not exceed a");
+  img.finish();
+
+  const auto& method = root.raw("method");
+  if (!method.is_null()) {
+    JsonReader m(method, file, "method");  // checks it is an object
+    scene.method_name = m.string("name", "raycast");
+    scene.method_options = method;
+    scene.method_options.erase("name");
+  }
+  root.finish();
+  // A view that cannot be placed is a scene error too; find it now, not at render time.
+  (void)scene.view();
+  return scene;
+}
+
+Scene load_scene(const std::filesystem::path& path, const std::vector<std::string>& overrides) {
+  std::ifstream in(path);
+  if (!in) throw InputError(path.string() + ": cannot open the scene file");
+  nlohmann::json doc;
+  try {
+    doc = nlohmann::json::parse(in, nullptr, /*allow_exceptions=*/true, /*ignore_comments=*/true);
+  } catch (const nlohmann::json::parse_error& e) {
+    throw InputError(path.string() + ": not valid JSON: " + e.what());
+  }
+  for (const auto& o : overrides) apply_override(doc, o);
+  return parse_scene(doc, path.string(), path.parent_path());
+}
+
+}  // namespace hvr

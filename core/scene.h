@@ -1,0 +1,61 @@
+// A scene: the volume, its classification, the camera and image, and the method with its
+// options, read from JSON with documented defaults and strict validation.
+#pragma once
+
+#include <filesystem>
+#include <memory>
+#include <string>
+#include <vector>
+
+#include <glm/glm.hpp>
+#include <nlohmann/json.hpp>
+
+#include "core/camera.h"
+#include "core/phantoms/phantoms.h"
+#include "core/transfer_function.h"
+#include "core/volume.h"
+
+namespace hvr {
+
+enum class Mode { kDvr, kMip, kIso };
+
+// Phong on the normalised gradient, light fixed in view space (a headlight by default).
+struct Shading {
+  bool enabled = false;
+  float ambient = 0.25f, diffuse = 0.75f, specular = 0.25f, shininess = 32.0f;
+  glm::vec3 light_direction_view{0.0f, 0.0f, -1.0f};  // direction the light travels, view space
+};
+
+struct Scene {
+  std::string file = "<built-in>";               // for messages
+  std::shared_ptr<const Volume> volume;
+  std::shared_ptr<const Volume> labels;           // optional
+  std::shared_ptr<const phantoms::AnalyticField> analytic;  // phantoms only
+  std::string volume_name;                        // file name or phantom name
+  ValueWindow window;                             // scalar normalisation
+  TransferFunction transfer_function;
+  double reference_length = 1.0;                  // world units; default: smallest spacing
+  Mode mode = Mode::kDvr;
+  float iso_value = 0.5f;                         // normalised
+  glm::vec3 iso_color{0.9f, 0.9f, 0.9f};
+  Shading shading;
+  CameraSpec camera;
+  int width = 256, height = 256;
+  glm::vec4 background{0.0f};                     // associated RGBA behind the volume
+  std::string method_name = "raycast";
+  nlohmann::json method_options = nlohmann::json::object();  // the method object less "name"
+
+  View view() const;  // the camera placed around the volume's domain
+};
+
+// Reads a scene file; `overrides` are --set assignments applied before validation.
+// Relative volume paths are resolved against the scene file's folder.
+Scene load_scene(const std::filesystem::path& path, const std::vector<std::string>& overrides = {});
+// Validates an already parsed document; `file` names it in messages, `base` resolves paths.
+Scene parse_scene(const nlohmann::json& doc, const std::string& file, const std::filesystem::path& base);
+// The built-in demo scene: the Marschner–Lobb phantom, a two-peak transfer function.
+nlohmann::json default_scene_json(int size = 41);
+
+std::string_view to_string(Mode mode);
+
+}  // namespace hvr

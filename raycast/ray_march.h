@@ -1,0 +1,189 @@
+// Ray-marching building blocks shared by the reference ray caster and the hybrid method:
+// fields (trilinear grid, continuous function), box clipping, front-to-back compositing on a
+// fixed sample lattice, MIP, and first-hit iso-surfaces. Positions are in the volume's index
+// space (voxel centres at integers); the ray parameter t is in world units.
+#pragma once
+
+#include <algorithm>
+#include <cmath>
+#include <cstdint>
+#include <memory>
+#include <vector>
+
+#include <glm/glm.hpp>
+
+#include "core/phantoms/phantoms.h"
+#include "core/scene.h"
+#include "core/transfer_function.h"
+#include "raycast/cell_intersection.h"
+
+namespace hvr::raycast {
+
+// A ray in index space: p(t) = origin + t * direction, t in world units.
+struct IndexRay {
+  glm::dvec3 origin;
+  glm::dvec3 direction;       // world direction / spacing (not unit)
+  glm::dvec3 world_direction; // unit, world space (for shading)
+};
+
+// Parametric range of a ray inside the box [0, hi]^3 (index space); empty when t_out <= t_in.
+// A zero direction component never divides (no 0 * inf).
+struct Span {
+  double t_in = 0.0, t_out = -1.0;
+  bool empty() const { return !(t_out > t_in); }
+};
+Span clip_to_box(const IndexRay& ray, const glm::dvec3& hi, double t_min);
+
+// The normalised volume, trilinearly interpolated, with optional central-difference gradients
+// (normalised units per world length) and an optional empty-space block map.
+class GridField {
+ public:
+  GridField() = default;
+  GridField(const Volume& volume, const ValueWindow& window, bool with_gradients);
+
+  glm::ivec3 dims() const { return dims_; }
+  glm::dvec3 upper() const { return glm::dvec3(dims_ - 1); }
+  float sample(const glm::dvec3& p) const;          // p in [0, dims - 1]
+  glm::vec3 gradient(const glm::dvec3& p) const;    // requires with_gradients
+  bool has_gradients() const { return !gradients_.empty(); }
+  void corners(const glm::ivec3& cell, CellCorners& out) const;
+  const std::vector<float>& samples() const { return s_; }
+
+  // Empty-space skipping: blocks of kBlock^3 cells whose value range has zero opacity.
+  static constexpr int kBlock = 8;
+  void build_empty_blocks(const TransferFunction& tf);
+  bool has_empty_blocks() const { return !empty_.empty(); }
+  // When p lies in an empty block, the t at which the ray leaves it; otherwise -1.
+  double empty_block_exit(const IndexRay& ray, const glm::dvec3& p, double t) const;
+
+ private:
+  glm::ivec3 dims_{0};
+  glm::dvec3 spacing_{1.0};
+  std::vector<float> s_;
+  std::vector<glm::vec3> gradients_;
+  glm::ivec3 blocks_{0};
+  std::vector<std::uint8_t> empty_;
+};
+
+// The phantom's continuous function, normalised by the scene's window, in index space.
+class AnalyticFieldSampler {
+ public:
+  AnalyticFieldSampler(std::shared_ptr<const phantoms::AnalyticField> field, const Volume& volume,
+                       const ValueWindow& window);
+  float sample(const glm::dvec3& p) const;
+  glm::vec3 gradient(const glm::dvec3& p) const;  // central difference, h = 1e-4 world
+
+ private:
+  std::shared_ptr<const phantoms::AnalyticField> field_;
+  glm::dvec3 origin_, spacing_;
+  ValueWindow window_;
+};
+
+// The per-frame constants of the optical model.
+struct MarchSettings {
+  double step = 0.25;                 // world units
+  double reference_length = 1.0;      // world units
+  float early_termination = 1.0f;     // stop once opacity >= this (1: never)
+  bool shading = false;
+  Shading phong;
+  glm::vec3 light_to_world{0.0f, 0.0f, 1.0f};  // unit direction toward the light, world
+  float iso_value = 0.5f;
+  glm::vec3 iso_color{0.9f};
+};
+
+// Phong with the documented rules (docs/optical-model.md): two-sided (the normal is flipped
+// toward the viewer), and a zero gradient uses the view direction as its normal.
+glm::vec3 shade(const glm::vec3& color, const glm::vec3& gradient, const glm::vec3& to_viewer,
+                const MarchSettings& s);
+
+// Front-to-back emission-absorption along the ray over [span.t_in, span.t_out], samples on the
+// lattice t = k * step (k integer), each weighted by the length of its share of the span (the
+// first and last absorb the partial ends, so a homogeneous chord integrates exactly).
+template <class Field>
+glm::vec4 march_dvr(const Field& field, const TransferFunction& tf, const IndexRay& ray, Span span,
+                    const MarchSettings& s, std::uint64_t& samples);
+
+// Maximum of the normalised scalar at the same lattice samples (plus the span's ends).
+template <class Field>
+float march_mip(const Field& field, const IndexRay& ray, Span span, const MarchSettings& s,
+                std::uint64_t& samples);
+
+// First change of inside-ness (s >= iso) along the ray; exact per trilinear cell on a grid.
+std::optional<double> first_hit_grid(const GridField& field, const IndexRay& ray, Span span, float iso,
+                                     std::uint64_t& cells);
+// Same for a continuous field: lattice samples, then bisection of the bracketing step.
+std::optional<double> first_hit_analytic(const AnalyticFieldSampler& field, const IndexRay& ray, Span span,
+                                         const MarchSettings& s, std::uint64_t& samples);
+
+// ---- implementation of the templates ----
+
+inline glm::vec3 shade(const glm::vec3& color, const glm::vec3& gradient, const glm::vec3& to_viewer,
+                       const MarchSettings& s) {
+  const float len = glm::length(gradient);
+  glm::vec3 n = len > 1e-12f ? gradient / len : to_viewer;
+  if (glm::dot(n, to_viewer) < 0.0f) n = -n;
+  const glm::vec3& l = s.light_to_world;
+  const float diffuse = std::max(0.0f, glm::dot(n, l));
+  const glm::vec3 h = glm::normalize(l + to_viewer);
+  const float spec = diffuse > 0.0f ? std::pow(std::max(0.0f, glm::dot(n, h)), s.phong.shininess) : 0.0f;
+  return color * (s.phong.ambient + s.phong.diffuse * diffuse) + glm::vec3(s.phong.specular * spec);
+}
+
+template <class Field>
+glm::vec4 march_dvr(const Field& field, const TransferFunction& tf, const IndexRay& ray, Span span,
+                    const MarchSettings& s, std::uint64_t& samples) {
+  glm::vec4 acc(0.0f);
+  if (span.empty()) return acc;
+  const double step = s.step;
+  const double k_first = std::ceil(span.t_in / step);
+  const double k_last = std::floor(span.t_out / step);
+  const glm::vec3 to_viewer = -glm::vec3(ray.world_direction);
+  const float inv_ref = static_cast<float>(1.0 / s.reference_length);
+  auto contribute = [&](double t, double length) {
+    const glm::dvec3 p = ray.origin + t * ray.direction;
+    const float v = field.sample(p);
+    ++samples;
+    glm::vec4 c = tf.evaluate(v);
+    if (c.a <= 0.0f) return;
+    if (s.shading) c = glm::vec4(shade(glm::vec3(c), field.gradient(p), to_viewer, s), c.a);
+    const glm::vec4 seg = associated_segment(c, static_cast<float>(length) * inv_ref);
+    acc += (1.0f - acc.a) * seg;
+  };
+  if (k_first > k_last) {  // no lattice point inside: one sample for the whole (short) span
+    contribute(0.5 * (span.t_in + span.t_out), span.t_out - span.t_in);
+    return acc;
+  }
+  for (double k = k_first; k <= k_last; k += 1.0) {
+    const double t = k * step;
+    if constexpr (requires { field.has_empty_blocks(); }) {
+      if (field.has_empty_blocks()) {
+        const double exit = field.empty_block_exit(ray, ray.origin + t * ray.direction, t);
+        if (exit >= 0.0) {  // every sample in the block is transparent: jump to the next lattice point past it
+          k = std::max(k, std::ceil(exit / step) - 1.0);
+          continue;
+        }
+      }
+    }
+    const double lo = k == k_first ? span.t_in : t - 0.5 * step;
+    const double hi = k == k_last ? span.t_out : t + 0.5 * step;
+    contribute(t, hi - lo);
+    if (acc.a >= s.early_termination) break;
+  }
+  return acc;
+}
+
+template <class Field>
+float march_mip(const Field& field, const IndexRay& ray, Span span, const MarchSettings& s,
+                std::uint64_t& samples) {
+  if (span.empty()) return -1.0f;
+  float m = std::max(field.sample(ray.origin + span.t_in * ray.direction),
+                     field.sample(ray.origin + span.t_out * ray.direction));
+  samples += 2;
+  for (double k = std::ceil(span.t_in / s.step); k * s.step <= span.t_out; k += 1.0) {
+    m = std::max(m, field.sample(ray.origin + (k * s.step) * ray.direction));
+    ++samples;
+  }
+  return m;
+}
+
+}  // namespace hvr::raycast

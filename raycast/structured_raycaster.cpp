@@ -1,0 +1,363 @@
+// Reference ray caster: one ray per pixel centre, index-space marching, OpenMP over tiles.
+// Every pixel is computed by one thread from its own inputs, so the image does not depend on the
+// thread count.
+#include "raycast/structured_raycaster.h"
+
+#include <chrono>
+#include <limits>
+
+#include <omp.h>
+
+#include "core/errors.h"
+#include "core/json_reader.h"
+
+namespace hvr::raycast {
+
+// ---- geometry ----
+
+Span clip_to_box(const IndexRay& ray, const glm::dvec3& hi, double t_min) {
+  Span s{t_min, std::numeric_limits<double>::infinity()};
+  for (int a = 0; a < 3; ++a) {
+    const double o = ray.origin[a], d = ray.direction[a];
+    if (d == 0.0) {
+      if (o < 0.0 || o > hi[a]) return Span{};
+      continue;
+    }
+    double t0 = (0.0 - o) / d, t1 = (hi[a] - o) / d;
+    if (t0 > t1) std::swap(t0, t1);
+    s.t_in = std::max(s.t_in, t0);
+    s.t_out = std::min(s.t_out, t1);
+  }
+  return s.empty() ? Span{} : s;
+}
+
+// ---- grid field ----
+
+GridField::GridField(const Volume& volume, const ValueWindow& window, bool with_gradients)
+    : dims_(volume.dims()), spacing_(volume.spacing()), s_(normalised_samples(volume, window)) {
+  if (!with_gradients) return;
+  gradients_.resize(s_.size());
+  const auto at = [&](int i, int j, int k) { return s_[volume.index(i, j, k)]; };
+  for (int k = 0; k < dims_.z; ++k)
+    for (int j = 0; j < dims_.y; ++j)
+      for (int i = 0; i < dims_.x; ++i) {
+        // Central differences inside, one-sided at the faces; world units.
+        auto diff = [&](int axis) -> float {
+          glm::ivec3 lo(i, j, k), hi(i, j, k);
+          if (lo[axis] > 0) --lo[axis];
+          if (hi[axis] < dims_[axis] - 1) ++hi[axis];
+          const int n = hi[axis] - lo[axis];
+          if (n == 0) return 0.0f;
+          return static_cast<float>((at(hi.x, hi.y, hi.z) - at(lo.x, lo.y, lo.z)) / (n * spacing_[axis]));
+        };
+        gradients_[volume.index(i, j, k)] = glm::vec3(diff(0), diff(1), diff(2));
+      }
+}
+
+namespace {
+// Base cell and weights for trilinear interpolation at p (index space, inside [0, dims - 1]).
+struct Trilinear {
+  std::size_t base;
+  std::size_t dx, dy, dz;
+  float fx, fy, fz;
+};
+inline Trilinear locate(const glm::dvec3& p, const glm::ivec3& dims) {
+  Trilinear t;
+  int c[3];
+  float f[3];
+  for (int a = 0; a < 3; ++a) {
+    const double q = std::clamp(p[a], 0.0, static_cast<double>(dims[a] - 1));
+    int i = static_cast<int>(q);
+    if (i > dims[a] - 2) i = std::max(dims[a] - 2, 0);
+    c[a] = i;
+    f[a] = static_cast<float>(q - i);
+  }
+  t.dx = dims.x > 1 ? 1 : 0;
+  t.dy = dims.y > 1 ? static_cast<std::size_t>(dims.x) : 0;
+  t.dz = dims.z > 1 ? static_cast<std::size_t>(dims.x) * dims.y : 0;
+  t.base = (static_cast<std::size_t>(c[2]) * dims.y + c[1]) * dims.x + c[0];
+  t.fx = f[0]; t.fy = f[1]; t.fz = f[2];
+  return t;
+}
+template <class T>
+inline T interpolate(const std::vector<T>& v, const Trilinear& t) {
+  const std::size_t b = t.base;
+  const T c00 = v[b] + (v[b + t.dx] - v[b]) * t.fx;
+  const T c10 = v[b + t.dy] + (v[b + t.dy + t.dx] - v[b + t.dy]) * t.fx;
+  const T c01 = v[b + t.dz] + (v[b + t.dz + t.dx] - v[b + t.dz]) * t.fx;
+  const T c11 = v[b + t.dz + t.dy] + (v[b + t.dz + t.dy + t.dx] - v[b + t.dz + t.dy]) * t.fx;
+  const T c0 = c00 + (c10 - c00) * t.fy;
+  const T c1 = c01 + (c11 - c01) * t.fy;
+  return c0 + (c1 - c0) * t.fz;
+}
+}  // namespace
+
+float GridField::sample(const glm::dvec3& p) const { return interpolate(s_, locate(p, dims_)); }
+
+glm::vec3 GridField::gradient(const glm::dvec3& p) const { return interpolate(gradients_, locate(p, dims_)); }
+
+void GridField::corners(const glm::ivec3& c, CellCorners& out) const {
+  for (int n = 0; n < 8; ++n) {
+    const int i = c.x + (n & 1), j = c.y + ((n >> 1) & 1), k = c.z + ((n >> 2) & 1);
+    out[n] = s_[(static_cast<std::size_t>(k) * dims_.y + j) * dims_.x + i];
+  }
+}
+
+void GridField::build_empty_blocks(const TransferFunction& tf) {
+  const glm::ivec3 cells = glm::max(dims_ - 1, glm::ivec3(1));
+  blocks_ = (cells + kBlock - 1) / kBlock;
+  empty_.assign(static_cast<std::size_t>(blocks_.x) * blocks_.y * blocks_.z, 0);
+  for (int bz = 0; bz < blocks_.z; ++bz)
+    for (int by = 0; by < blocks_.y; ++by)
+      for (int bx = 0; bx < blocks_.x; ++bx) {
+        float lo = std::numeric_limits<float>::infinity(), hi = -lo;
+        const glm::ivec3 b0 = glm::ivec3(bx, by, bz) * kBlock;
+        const glm::ivec3 b1 = glm::min(b0 + kBlock, dims_ - 1);
+        for (int k = b0.z; k <= b1.z; ++k)
+          for (int j = b0.y; j <= b1.y; ++j)
+            for (int i = b0.x; i <= b1.x; ++i) {
+              const float v = s_[(static_cast<std::size_t>(k) * dims_.y + j) * dims_.x + i];
+              lo = std::min(lo, v);
+              hi = std::max(hi, v);
+            }
+        // Trilinear values stay within the corner range, so zero opacity over [lo, hi] is exact.
+        empty_[(static_cast<std::size_t>(bz) * blocks_.y + by) * blocks_.x + bx] = tf.max_alpha(lo, hi) <= 0.0f;
+      }
+}
+
+double GridField::empty_block_exit(const IndexRay& ray, const glm::dvec3& p, double t) const {
+  glm::ivec3 b;
+  for (int a = 0; a < 3; ++a)
+    b[a] = std::clamp(static_cast<int>(std::floor(p[a] / kBlock)), 0, blocks_[a] - 1);
+  if (!empty_[(static_cast<std::size_t>(b.z) * blocks_.y + b.y) * blocks_.x + b.x]) return -1.0;
+  double exit = std::numeric_limits<double>::infinity();
+  for (int a = 0; a < 3; ++a) {
+    const double d = ray.direction[a];
+    if (d == 0.0) continue;
+    const double plane = d > 0 ? std::min<double>((b[a] + 1) * kBlock, dims_[a] - 1) : b[a] * kBlock;
+    exit = std::min(exit, (plane - ray.origin[a]) / d);
+  }
+  return exit > t ? exit : -1.0;
+}
+
+// ---- continuous field ----
+
+AnalyticFieldSampler::AnalyticFieldSampler(std::shared_ptr<const phantoms::AnalyticField> field,
+                                           const Volume& volume, const ValueWindow& window)
+    : field_(std::move(field)), origin_(volume.origin()), spacing_(volume.spacing()), window_(window) {}
+
+float AnalyticFieldSampler::sample(const glm::dvec3& p) const {
+  const double v = window_.normalise(field_->value(origin_ + p * spacing_));
+  return static_cast<float>(std::clamp(v, 0.0, 1.0));
+}
+
+glm::vec3 AnalyticFieldSampler::gradient(const glm::dvec3& p) const {
+  const glm::dvec3 w = origin_ + p * spacing_;
+  constexpr double h = 1e-4;
+  glm::dvec3 g;
+  for (int a = 0; a < 3; ++a) {
+    glm::dvec3 e(0.0);
+    e[a] = h;
+    g[a] = (window_.normalise(field_->value(w + e)) - window_.normalise(field_->value(w - e))) / (2 * h);
+  }
+  return glm::vec3(g);
+}
+
+// ---- iso-surfaces ----
+
+std::optional<double> first_hit_grid(const GridField& field, const IndexRay& ray, Span span, float iso,
+                                     std::uint64_t& cells) {
+  if (span.empty()) return std::nullopt;
+  const glm::ivec3 dims = field.dims();
+  const glm::dvec3 p_in = ray.origin + span.t_in * ray.direction;
+  glm::ivec3 cell;
+  glm::dvec3 t_max, t_delta;
+  glm::ivec3 step;
+  for (int a = 0; a < 3; ++a) {
+    cell[a] = std::clamp(static_cast<int>(std::floor(p_in[a])), 0, dims[a] - 2);
+    const double d = ray.direction[a];
+    if (d > 0) { step[a] = 1; t_max[a] = (cell[a] + 1 - ray.origin[a]) / d; t_delta[a] = 1.0 / d; }
+    else if (d < 0) { step[a] = -1; t_max[a] = (cell[a] - ray.origin[a]) / d; t_delta[a] = -1.0 / d; }
+    else { step[a] = 0; t_max[a] = std::numeric_limits<double>::infinity(); t_delta[a] = t_max[a]; }
+  }
+  CellCorners v;
+  const bool start_inside = inside_iso(field.sample(p_in), iso);
+  double t0 = span.t_in;
+  const int max_cells = dims.x + dims.y + dims.z + 3;
+  for (int n = 0; n < max_cells && t0 < span.t_out; ++n) {
+    const double t1 = std::min({t_max.x, t_max.y, t_max.z, span.t_out});
+    if (t1 > t0) {
+      ++cells;
+      field.corners(cell, v);
+      for (double& c : v) c -= iso;
+      const glm::dvec3 local = ray.origin + t0 * ray.direction - glm::dvec3(cell);
+      const Cubic f = ray_cubic(v, local, ray.direction);
+      if (auto tau = first_state_change(f, t1 - t0, start_inside)) return t0 + *tau;
+    }
+    t0 = std::max(t0, t1);
+    // Step the axis whose boundary comes first (ties: x, then y, then z; deterministic).
+    int a = 0;
+    if (t_max.y < t_max[a]) a = 1;
+    if (t_max.z < t_max[a]) a = 2;
+    cell[a] += step[a];
+    if (cell[a] < 0 || cell[a] > dims[a] - 2) break;
+    t_max[a] += t_delta[a];
+  }
+  return std::nullopt;
+}
+
+std::optional<double> first_hit_analytic(const AnalyticFieldSampler& field, const IndexRay& ray, Span span,
+                                         const MarchSettings& s, std::uint64_t& samples) {
+  if (span.empty()) return std::nullopt;
+  auto at = [&](double t) { ++samples; return field.sample(ray.origin + t * ray.direction); };
+  const bool start = inside_iso(at(span.t_in), s.iso_value);
+  double prev = span.t_in;
+  for (double k = std::floor(span.t_in / s.step) + 1.0;; k += 1.0) {
+    const double t = std::min(k * s.step, span.t_out);
+    if (inside_iso(at(t), s.iso_value) != start) {
+      double a = prev, b = t;
+      for (int it = 0; it < 60; ++it) {
+        const double m = 0.5 * (a + b);
+        if (inside_iso(at(m), s.iso_value) == start) a = m; else b = m;
+      }
+      return b;
+    }
+    if (t >= span.t_out) return std::nullopt;
+    prev = t;
+  }
+}
+
+// ---- the renderer ----
+
+RaycastOptions parse_raycast_options(const MethodOptions& options) {
+  RaycastOptions o;
+  JsonReader r(options.json, options.file, "method");
+  o.step = r.number("step", o.step, 1e-3, 16.0);
+  o.early_termination = r.number("early_termination", o.early_termination, 0.5, 1.0);
+  o.empty_space_skipping = r.boolean("empty_space_skipping", o.empty_space_skipping);
+  r.finish();
+  o.threads = options.threads;
+  return o;
+}
+
+StructuredRaycaster::StructuredRaycaster(const RaycastOptions& options, bool analytic)
+    : options_(options), analytic_(analytic) {}
+
+void StructuredRaycaster::prepare(const Scene& scene) {
+  scene_ = &scene;
+  const Volume& volume = *scene.volume;
+  origin_ = volume.origin();
+  spacing_ = volume.spacing();
+  // Documented rule: a volume with an extent of 1 on any axis spans no cells, so nothing is drawn.
+  empty_domain_ = glm::any(glm::lessThan(volume.dims(), glm::ivec3(2)));
+  settings_ = MarchSettings{};
+  settings_.step = options_.step * scene.reference_length;
+  settings_.reference_length = scene.reference_length;
+  settings_.early_termination = static_cast<float>(options_.early_termination);
+  settings_.shading = scene.shading.enabled;
+  settings_.phong = scene.shading;
+  settings_.iso_value = scene.iso_value;
+  settings_.iso_color = scene.iso_color;
+  grid_.reset();
+  continuous_.reset();
+  if (analytic_) {
+    if (!scene.analytic)
+      throw InputError(scene.file + ": method.name: raycast-analytic needs a built-in phantom (volume \"" +
+                       scene.volume_name + "\" has no analytic function)");
+    continuous_.emplace(scene.analytic, volume, scene.window);
+  } else if (!empty_domain_) {
+    // Gradients only when something is shaded; the block map only when skipping is on.
+    const bool gradients = scene.shading.enabled;
+    grid_.emplace(volume, scene.window, gradients);
+    if (options_.empty_space_skipping && scene.mode == Mode::kDvr) grid_->build_empty_blocks(scene.transfer_function);
+  }
+}
+
+template <class Field>
+glm::vec4 StructuredRaycaster::trace(const Field& field, const View& view, int x, int y,
+                                     std::uint64_t& work) const {
+  const Ray world = view.pixel_ray(x + 0.5, y + 0.5);
+  IndexRay ray{(world.origin - origin_) / spacing_, world.direction / spacing_, world.direction};
+  const glm::dvec3 hi = glm::dvec3(scene_->volume->dims() - 1);
+  const Span span = clip_to_box(ray, hi, 0.0);
+  glm::vec4 c(0.0f);
+  switch (scene_->mode) {
+    case Mode::kDvr:
+      c = march_dvr(field, scene_->transfer_function, ray, span, settings_, work);
+      break;
+    case Mode::kMip: {
+      const float m = march_mip(field, ray, span, settings_, work);
+      if (m >= 0.0f) {
+        const glm::vec4 tf = scene_->transfer_function.evaluate(m);
+        c = glm::vec4(glm::vec3(tf) * tf.a, tf.a);
+      }
+      break;
+    }
+    case Mode::kIso: {
+      std::optional<double> t;
+      if constexpr (std::is_same_v<Field, GridField>) t = first_hit_grid(field, ray, span, settings_.iso_value, work);
+      else t = first_hit_analytic(field, ray, span, settings_, work);
+      if (t) {
+        glm::vec3 color = settings_.iso_color;
+        if (settings_.shading)
+          color = shade(color, field.gradient(ray.origin + *t * ray.direction), -glm::vec3(world.direction), settings_);
+        c = glm::vec4(color, 1.0f);
+      }
+      break;
+    }
+  }
+  return c + (1.0f - c.a) * scene_->background;
+}
+
+Image StructuredRaycaster::render(const View& view, FrameStats& stats) {
+  HVR_CHECK(scene_ != nullptr);
+  const auto start = std::chrono::steady_clock::now();
+  Image image(view.width, view.height, scene_->background);
+  if (empty_domain_) {
+    stats.phases_ms.emplace_back("rays", 0.0);
+    return image;
+  }
+  // Light direction: given in view space (x right, y up, z toward the viewer).
+  const glm::vec3 l = scene_->shading.light_direction_view;
+  const glm::vec3 travel = glm::vec3(view.right) * l.x + glm::vec3(view.up) * l.y - glm::vec3(view.forward) * l.z;
+  settings_.light_to_world = -glm::normalize(travel);
+
+  constexpr int kTile = 16;
+  const int tiles_x = (view.width + kTile - 1) / kTile, tiles_y = (view.height + kTile - 1) / kTile;
+  const int tiles = tiles_x * tiles_y;
+  std::uint64_t work = 0;
+  const int threads = options_.threads > 0 ? options_.threads : omp_get_max_threads();
+#pragma omp parallel for schedule(dynamic, 1) num_threads(threads) reduction(+ : work)
+  for (int tile = 0; tile < tiles; ++tile) {
+    const int x0 = (tile % tiles_x) * kTile, y0 = (tile / tiles_x) * kTile;
+    const int x1 = std::min(x0 + kTile, view.width), y1 = std::min(y0 + kTile, view.height);
+    for (int y = y0; y < y1; ++y)
+      for (int x = x0; x < x1; ++x)
+        image.at(x, y) = analytic_ ? trace(*continuous_, view, x, y, work) : trace(*grid_, view, x, y, work);
+  }
+  // Grid iso-surfaces count the cells they solved; everything else counts samples.
+  if (scene_->mode == Mode::kIso && !analytic_) stats.voxels += work; else stats.samples += work;
+  stats.phases_ms.emplace_back(
+      "rays", std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - start).count());
+  return image;
+}
+
+void register_methods() {
+  static const char* kHelp =
+      "  step                  sample spacing in reference lengths (default 0.25, 0.001..16)\n"
+      "  early_termination     stop a ray once its opacity reaches this (default 1 = off, 0.5..1)\n"
+      "  empty_space_skipping  skip 8^3-cell blocks the transfer function makes transparent\n"
+      "                        (exact: the image is unchanged; default false)\n";
+  register_method("raycast",
+                  std::string("Structured reference ray caster: trilinear grid, exact iso-surface.\n") + kHelp,
+                  [](const MethodOptions& o) {
+                    return std::make_unique<StructuredRaycaster>(parse_raycast_options(o), false);
+                  });
+  register_method("raycast-analytic",
+                  std::string("Ground truth for built-in phantoms: samples the continuous function.\n") + kHelp,
+                  [](const MethodOptions& o) {
+                    return std::make_unique<StructuredRaycaster>(parse_raycast_options(o), true);
+                  });
+}
+
+}  // namespace hvr::raycast

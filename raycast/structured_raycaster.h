@@ -1,0 +1,47 @@
+// The reference ray caster for structured volumes (003 §3.2; DESIGN.md "reference image") and
+// its analytic variant, which samples the phantom's continuous function instead of the grid.
+#pragma once
+
+#include <memory>
+#include <optional>
+
+#include "core/renderer.h"
+#include "raycast/ray_march.h"
+
+namespace hvr::raycast {
+
+struct RaycastOptions {
+  double step = 0.25;               // sample spacing in reference lengths
+  double early_termination = 1.0;   // opacity at which a ray stops; 1 = off (the reference)
+  bool empty_space_skipping = false;
+  int threads = 0;                  // 0: all hardware threads
+};
+
+// Reads the "method" options of raycast / raycast-analytic; unknown keys are an InputError.
+RaycastOptions parse_raycast_options(const MethodOptions& options);
+
+class StructuredRaycaster final : public Renderer {
+ public:
+  StructuredRaycaster(const RaycastOptions& options, bool analytic);
+  std::string_view name() const override { return analytic_ ? "raycast-analytic" : "raycast"; }
+  void prepare(const Scene& scene) override;
+  Image render(const View& view, FrameStats& stats) override;
+
+ private:
+  template <class Field>
+  glm::vec4 trace(const Field& field, const View& view, int x, int y, std::uint64_t& work) const;
+
+  RaycastOptions options_;
+  bool analytic_;
+  const Scene* scene_ = nullptr;    // outlives the renderer's use of it (prepare .. render)
+  MarchSettings settings_;
+  std::optional<GridField> grid_;
+  std::optional<AnalyticFieldSampler> continuous_;
+  glm::dvec3 origin_{0.0}, spacing_{1.0};
+  bool empty_domain_ = false;
+};
+
+// Registers raycast and raycast-analytic with make_renderer.
+void register_methods();
+
+}  // namespace hvr::raycast

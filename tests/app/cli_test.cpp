@@ -1,0 +1,118 @@
+// The hvr command: exit codes, one-line errors, complete output files.
+#include <cstdio>
+#include <cstdlib>
+#include <filesystem>
+#include <fstream>
+#include <sstream>
+
+#include <sys/wait.h>
+
+#include <gmock/gmock.h>
+#include <gtest/gtest.h>
+
+#include "core/io/volume_io.h"
+#include "core/metrics.h"
+
+namespace {
+
+using ::testing::HasSubstr;
+
+struct Result {
+  int code;
+  std::string out, err;
+};
+
+std::filesystem::path tmp_dir(const std::string& name) {
+  const auto dir = std::filesystem::path(HVR_TEST_TMP) / "cli" / name;
+  std::filesystem::create_directories(dir);
+  return dir;
+}
+
+std::string slurp(const std::filesystem::path& p) {
+  std::ifstream in(p);
+  std::stringstream s;
+  s << in.rdbuf();
+  return s.str();
+}
+
+Result run(const std::string& args, const std::string& name) {
+  const auto dir = tmp_dir(name);
+  const std::string cmd = std::string(HVR_BINARY) + " " + args + " >" + (dir / "out.txt").string() + " 2>" +
+                          (dir / "err.txt").string();
+  const int status = std::system(cmd.c_str());
+  return {WIFEXITED(status) ? WEXITSTATUS(status) : -1, slurp(dir / "out.txt"), slurp(dir / "err.txt")};
+}
+
+int lines(const std::string& s) { return static_cast<int>(std::count(s.begin(), s.end(), '\n')); }
+
+TEST(Cli, RendersTheBuiltInSceneAndWritesTheImage) {
+  const auto dir = tmp_dir("render");
+  const auto png = dir / "ml.png";
+  std::filesystem::remove(png);
+  const Result r = run("render -o " + png.string() + " --set image.width=48 --set image.height=40 --stats", "render");
+  ASSERT_EQ(r.code, 0) << r.err;
+  EXPECT_THAT(r.out, HasSubstr("\"method\":\"raycast\""));
+  const hvr::Image image = hvr::io::read_image(png);
+  EXPECT_EQ(image.width(), 48);
+  EXPECT_EQ(image.height(), 40);
+  // No temporary files left behind.
+  int files = 0;
+  for (const auto& e : std::filesystem::directory_iterator(dir)) files += e.path().extension() == ".png";
+  EXPECT_EQ(files, 1);
+}
+
+TEST(Cli, BadSceneKeyExitsTwoWithOneLine) {
+  const auto dir = tmp_dir("badkey");
+  std::ofstream(dir / "scene.json") << R"({"volume": {"phantom": "blob", "size": 8}, "method": {"name": "raycast", "slises": 3}})";
+  const Result r = run("render " + (dir / "scene.json").string() + " -o " + (dir / "x.png").string(), "badkey");
+  EXPECT_EQ(r.code, 2);
+  EXPECT_THAT(r.err, HasSubstr("scene.json: method: unknown key \"slises\""));
+  EXPECT_EQ(lines(r.err), 1) << r.err;
+  EXPECT_FALSE(std::filesystem::exists(dir / "x.png"));
+}
+
+TEST(Cli, MissingVolumeFileExitsTwo) {
+  const auto dir = tmp_dir("missing");
+  std::ofstream(dir / "scene.json") << R"({"volume": {"file": "nowhere.nii.gz"}})";
+  const Result r = run("render " + (dir / "scene.json").string() + " -o " + (dir / "x.png").string(), "missing");
+  EXPECT_EQ(r.code, 2);
+  EXPECT_THAT(r.err, HasSubstr("nowhere.nii.gz"));
+  EXPECT_EQ(lines(r.err), 1) << r.err;
+}
+
+TEST(Cli, BadOverrideAndUnknownMethodExitTwo) {
+  Result r = run("render --stats --set camera.zoom=0", "override");
+  EXPECT_EQ(r.code, 2);
+  EXPECT_THAT(r.err, HasSubstr("camera.zoom"));
+  r = run("render --stats --method nosuch", "method");
+  EXPECT_EQ(r.code, 2);
+  EXPECT_THAT(r.err, HasSubstr("unknown method \"nosuch\""));
+  r = run("info " + (tmp_dir("info") / "nothing.nrrd").string(), "info");
+  EXPECT_EQ(r.code, 2);
+  EXPECT_THAT(r.err, HasSubstr("nothing.nrrd"));
+  r = run("frobnicate", "subcommand");
+  EXPECT_EQ(r.code, 2);
+}
+
+TEST(Cli, InfoReportsNonFiniteVoxels) {
+  const auto dir = tmp_dir("info_nan");
+  hvr::Volume v(glm::ivec3(4, 3, 2), hvr::ScalarType::kFloat32, glm::dvec3(1, 2, 3));
+  v.set_value(0, std::nan(""));
+  v.set_value(1, INFINITY);
+  v.set_value(2, 7.5);
+  hvr::io::write_volume(v, dir / "v.nrrd");
+  const Result r = run("info " + (dir / "v.nrrd").string(), "info_nan");
+  ASSERT_EQ(r.code, 0) << r.err;
+  EXPECT_THAT(r.out, HasSubstr("4 x 3 x 2"));
+  EXPECT_THAT(r.out, HasSubstr("1 NaN, 1 +Inf, 0 -Inf"));
+  EXPECT_THAT(r.out, HasSubstr("0 .. 7.5"));
+}
+
+TEST(Cli, CompareReportsTheReferenceError) {
+  const Result r = run("compare --set image.width=32 --set image.height=32 --frames 1 --reference-step 0.25", "compare");
+  ASSERT_EQ(r.code, 0) << r.err;
+  EXPECT_THAT(r.out, HasSubstr("raycast"));
+  EXPECT_THAT(r.out, HasSubstr("errors against: raycast-analytic"));
+}
+
+}  // namespace

@@ -1,0 +1,132 @@
+// Scene files: defaults, overrides, and one clear message naming the key for each bad input.
+#include <filesystem>
+#include <fstream>
+
+#include <gmock/gmock.h>
+#include <gtest/gtest.h>
+
+#include "core/errors.h"
+#include "core/json_reader.h"
+#include "core/scene.h"
+#include "tests/support/scenes.h"
+
+namespace hvr {
+namespace {
+
+using ::testing::HasSubstr;
+
+std::string error_of(const std::string& text) {
+  try {
+    parse_scene(nlohmann::json::parse(text), "scene.json", ".");
+  } catch (const InputError& e) {
+    return e.what();
+  }
+  return "<accepted>";
+}
+
+TEST(Scene, DefaultsForAMinimalScene) {
+  const Scene s = parse_scene(nlohmann::json::parse(R"({"volume": {"phantom": "blob", "size": 9}})"), "scene.json", ".");
+  EXPECT_EQ(s.mode, Mode::kDvr);
+  EXPECT_FALSE(s.shading.enabled);
+  EXPECT_EQ(s.width, 256);
+  EXPECT_EQ(s.camera.projection, Projection::kOrthographic);
+  EXPECT_EQ(s.method_name, "raycast");
+  EXPECT_DOUBLE_EQ(s.reference_length, 0.25);  // smallest spacing of the 9^3 phantom on [-1, 1]
+  EXPECT_TRUE(s.analytic != nullptr);
+}
+
+TEST(Scene, RejectsEachBadInputNamingTheKey) {
+  EXPECT_THAT(error_of(R"({})"), HasSubstr("scene.json: volume: required"));
+  EXPECT_THAT(error_of(R"({"volume": {"phantom": "blob"}, "camrea": {}})"),
+              HasSubstr("scene.json: unknown key \"camrea\" (did you mean \"camera\"?)"));
+  EXPECT_THAT(error_of(R"({"volume": {"phantom": "blob"}, "camera": {"azimut": 3}})"),
+              HasSubstr("scene.json: camera: unknown key \"azimut\" (did you mean \"azimuth\"?)"));
+  EXPECT_THAT(error_of(R"({"volume": {"phantom": "blob"}, "camera": {"zoom": "big"}})"),
+              HasSubstr("scene.json: camera.zoom: expected a number, found string"));
+  EXPECT_THAT(error_of(R"({"volume": {"phantom": "blob"}, "camera": {"elevation": 120}})"),
+              HasSubstr("scene.json: camera.elevation: 120 is outside [-90, 90]"));
+  EXPECT_THAT(error_of(R"({"volume": {"phantom": "blob"}, "image": {"width": 0}})"),
+              HasSubstr("scene.json: image.width: 0 is outside [1, 16384]"));
+  EXPECT_THAT(error_of(R"({"volume": {"phantom": "blob"}, "image": {"width": 12.5}})"),
+              HasSubstr("scene.json: image.width: expected an integer"));
+  EXPECT_THAT(error_of(R"({"volume": {"phantom": "blob"}, "mode": "volume"})"),
+              HasSubstr("scene.json: mode: \"volume\" is not one of \"dvr\", \"mip\", \"iso\""));
+  EXPECT_THAT(error_of(R"({"volume": {"phantom": "blob", "file": "x.nrrd"}})"),
+              HasSubstr("scene.json: volume: give exactly one of"));
+  EXPECT_THAT(error_of(R"({"volume": {"phantom": "blob", "size": 1}})"),
+              HasSubstr("scene.json: volume.size: 1 is outside [2, 1024]"));
+  EXPECT_THAT(error_of(R"({"volume": {"phantom": "blob"}, "transfer_function": {"points": [[0, 0, 0, 0, 0], [0.5, 1, 1, 1, 1.2]]}})"),
+              HasSubstr("scene.json: transfer_function.points[1]: a 1.2 is outside [0, 1]"));
+  EXPECT_THAT(error_of(R"({"volume": {"phantom": "blob"}, "transfer_function": {"points": [[0, 0, 0]]}})"),
+              HasSubstr("scene.json: transfer_function.points[0]: expected [s, r, g, b, a]"));
+  EXPECT_THAT(error_of(R"({"volume": {"phantom": "blob"}, "iso": {"value": 1.5}})"),
+              HasSubstr("scene.json: iso.value: 1.5 is outside [0, 1]"));
+  EXPECT_THAT(error_of(R"({"volume": {"phantom": "blob"}, "shading": {"model": "gouraud"}})"),
+              HasSubstr("scene.json: shading.model: \"gouraud\" is not one of \"phong\""));
+  EXPECT_THAT(error_of(R"({"volume": {"phantom": "blob"}, "shading": {"light_direction": [0, 0, 0]}})"),
+              HasSubstr("scene.json: shading.light_direction: must not be the zero vector"));
+  EXPECT_THAT(error_of(R"({"volume": {"phantom": "blob"}, "image": {"background": [1, 0, 0, 0.5]}})"),
+              HasSubstr("scene.json: image.background: is associated RGBA"));
+  EXPECT_THAT(error_of(R"({"volume": {"phantom": "blob"}, "camera": {"target": [0, 0, 0]}})"),
+              HasSubstr("scene.json: camera.target: needs camera.eye as well"));
+  EXPECT_THAT(error_of(R"({"volume": {"phantom": "blob"}, "method": 3})"),
+              HasSubstr("scene.json: method: expected an object, found number"));
+  EXPECT_THAT(error_of(R"({"volume": {"file": "does-not-exist.nrrd"}})"), HasSubstr("does-not-exist.nrrd"));
+}
+
+TEST(Scene, MethodOptionsAreValidatedByTheMethod) {
+  raycast::register_methods();
+  MethodOptions o;
+  o.file = "scene.json";
+  o.json = nlohmann::json::parse(R"({"stpe": 0.5})");
+  try {
+    make_renderer("raycast", o);
+    FAIL() << "accepted a misspelled option";
+  } catch (const InputError& e) {
+    EXPECT_THAT(e.what(), HasSubstr("scene.json: method: unknown key \"stpe\" (did you mean \"step\"?)"));
+  }
+  o.json = nlohmann::json::parse(R"({"step": -1})");
+  EXPECT_THROW(make_renderer("raycast", o), InputError);
+  o.json = nlohmann::json::object();
+  try {
+    make_renderer("slise3d", o);
+    FAIL();
+  } catch (const InputError& e) {
+    EXPECT_THAT(e.what(), HasSubstr("scene.json: method.name: unknown method \"slise3d\""));
+  }
+}
+
+TEST(Scene, OverridesApplyBeforeValidation) {
+  nlohmann::json doc = default_scene_json(9);
+  apply_override(doc, "camera.azimuth=45");
+  apply_override(doc, "mode=mip");
+  apply_override(doc, "method.step=0.5");
+  const Scene s = parse_scene(doc, "scene.json", ".");
+  EXPECT_EQ(s.camera.azimuth_deg, 45.0);
+  EXPECT_EQ(s.mode, Mode::kMip);
+  EXPECT_EQ(s.method_options["step"], 0.5);
+  apply_override(doc, "camera.zoom=-1");
+  EXPECT_THROW(parse_scene(doc, "scene.json", "."), InputError);
+  EXPECT_THROW(apply_override(doc, "novalue"), InputError);
+  EXPECT_THROW(apply_override(doc, "mode.x=1"), InputError);  // "mode" is a string, not an object
+}
+
+TEST(Scene, LoadsFromFileAndRejectsBadJson) {
+  const std::filesystem::path dir = std::filesystem::path(HVR_TEST_TMP) / "scene";
+  std::filesystem::create_directories(dir);
+  {
+    std::ofstream(dir / "ok.json") << R"({"volume": {"phantom": "ramp", "size": 5}, "mode": "iso"})";
+    std::ofstream(dir / "bad.json") << R"({"volume": {"phantom": "ramp",}})";
+  }
+  EXPECT_EQ(load_scene(dir / "ok.json").mode, Mode::kIso);
+  try {
+    load_scene(dir / "bad.json");
+    FAIL();
+  } catch (const InputError& e) {
+    EXPECT_THAT(e.what(), HasSubstr("bad.json: not valid JSON"));
+  }
+  EXPECT_THROW(load_scene(dir / "missing.json"), InputError);
+}
+
+}  // namespace
+}  // namespace hvr
