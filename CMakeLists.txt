@@ -19,8 +19,18 @@ endif()
 find_package(glm REQUIRED)
 find_package(nlohmann_json 3 REQUIRED)
 find_package(CLI11 REQUIRED)
-find_package(OpenImageIO REQUIRED)
-find_package(NIFTI REQUIRED)
+# OpenImageIO through pkg-config: Debian's CMake config for it demands the openimageio-tools
+# binaries (and Qt with them), which the build does not need.
+find_package(PkgConfig REQUIRED)
+pkg_check_modules(OIIO REQUIRED IMPORTED_TARGET OpenImageIO)
+# niftiio by hand: Debian's NIFTI CMake config points at /usr/lib/libznz.so.3.0.0, which the
+# package installs under the multiarch folder instead.
+find_library(NIFTIIO_LIBRARY niftiio REQUIRED)
+find_library(ZNZ_LIBRARY znz REQUIRED)
+find_path(NIFTI_INCLUDE_DIR nifti1_io.h PATH_SUFFIXES nifti REQUIRED)
+add_library(hvr_niftiio INTERFACE)
+target_include_directories(hvr_niftiio SYSTEM INTERFACE ${NIFTI_INCLUDE_DIR})
+target_link_libraries(hvr_niftiio INTERFACE ${NIFTIIO_LIBRARY} ${ZNZ_LIBRARY} m)
 find_package(ZLIB REQUIRED)
 find_package(OpenMP REQUIRED)
 find_package(GTest REQUIRED)

@@ -6,4 +6,4 @@ add_library(hvr_core STATIC
 target_include_directories(hvr_core PUBLIC ${PROJECT_SOURCE_DIR})
 target_link_libraries(hvr_core
   PUBLIC glm::glm nlohmann_json::nlohmann_json
-  PRIVATE OpenImageIO::OpenImageIO NIFTI::niftiio ZLIB::ZLIB)
+  PRIVATE PkgConfig::OIIO hvr_niftiio ZLIB::ZLIB)

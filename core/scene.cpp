@@ -82,7 +82,7 @@ void read_volume_section(Scene& scene, JsonReader volume, const std::filesystem:
   volume.finish();
 }
 
-TransferFunction read_transfer_function(JsonReader tf) {
+TransferFunction read_transfer_function(JsonReader& tf) {
   const auto& pts = tf.raw("points");
   if (pts.is_null()) return TransferFunction();
   const std::string where = tf.where("points");
@@ -118,6 +118,7 @@ nlohmann::json default_scene_json(int size) {
           {0.5, 1.0, 0.9, 0.5, 0.1},
           {0.7, 1.0, 0.4, 0.1, 0.3},
           {1.0, 1.0, 0.2, 0.1, 0.5}}}}},
+      // Marschner–Lobb's wavy 0.5 sheet lies across z = 0: view it from the +z side, obliquely.
       {"camera", {{"azimuth", 30}, {"elevation", 20}}},
       {"image", {{"width", 512}, {"height", 512}}},
       {"method", {{"name", "raycast"}}},

@@ -57,7 +57,10 @@ Volume read_nifti(const fs::path& path) {
 
   const std::optional<FileType> type = file_type_of_datatype(h.datatype);
   if (!type) {
-    fail(path, "datatype ", nifti_datatype_to_string(h.datatype), " (", h.datatype,
+    std::string_view name = nifti_datatype_to_string(h.datatype);  // "NIFTI_TYPE_INT32", "DT_UNKNOWN"
+    if (name.starts_with("NIFTI_TYPE_")) name.remove_prefix(11);
+    if (name.starts_with("DT_")) name.remove_prefix(3);
+    fail(path, "datatype ", to_lower(name), " (", h.datatype,
          ") is not supported (", kSupportedTypes, " are)");
   }
 

@@ -39,8 +39,9 @@ Volume read_raw(const fs::path& path) {
     if (!in) fail(sidecar, "cannot open: ", std::strerror(errno));
     try {
       doc = json::parse(in);
-    } catch (const json::parse_error& e) {
-      // nlohmann's message is one line: "[json.exception.parse_error.101] parse error at line 1...".
+    } catch (const json::exception& e) {
+      // One line, e.g. "[json.exception.parse_error.101] parse error at line 1, column 5: ...";
+      // a number too large for a double ("1e400") is out_of_range.406.
       fail(sidecar, "invalid JSON: ", e.what());
     }
   }

@@ -297,13 +297,17 @@ Volume read_voxels(const fs::path& path, const VolumeHeader& header, const DataL
     GzipReader counter(path, layout.file, layout.offset);
     const std::uint64_t before = skip(counter, layout.decoded_offset);
     const std::uint64_t available = before < layout.decoded_offset ? 0 : skip(counter, expected + 1);
+    const std::string gzip_source = layout.file == path ? std::string("gzip data")
+                                                         : "gzip data file \"" + layout.file.string() + "\"";
     const std::string ended = counter.truncated() ? " (the gzip stream is truncated)" : "";
     if (before < layout.decoded_offset) {
-      fail(path, "gzip data ends after ", before, " bytes, inside the ", layout.decoded_offset,
+      fail(path, gzip_source, " ends after ", before, " bytes, inside the ", layout.decoded_offset,
            "-byte header", ended);
     }
-    if (available < expected) mismatch("gzip data holds " + std::to_string(available) + ended);
-    if (available > expected) mismatch("gzip data holds more");
+    if (available < expected) mismatch(gzip_source + " holds " + std::to_string(available) + ended);
+    if (available > expected) mismatch(gzip_source + " holds more");
+    // All voxels decoded but the stream stops before its CRC: the data cannot be trusted.
+    if (counter.truncated()) fail(path, "the gzip stream is truncated (its end and checksum are missing)");
   }
   Volume volume(glm::ivec3(static_cast<int>(header.dims[0]), static_cast<int>(header.dims[1]),
                            static_cast<int>(header.dims[2])),
