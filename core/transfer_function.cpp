@@ -53,9 +53,22 @@ void TransferFunction::build_index() {
     while (k + 1 < n - 1 && s_f_[k + 1] < s) ++k;
     bucket_first_[b] = k;
   }
+  // Buckets wholly inside one segment (of positive width) evaluate without a search.
+  base_.assign(std::max(n - 1, 1), glm::vec4(0.0f));
+  slope_.assign(base_.size(), glm::vec4(0.0f));
+  for (int k = 0; k + 1 < n; ++k) {
+    base_[k] = rgba_f_[k];
+    if (s_f_[k + 1] > s_f_[k]) slope_[k] = (rgba_f_[k + 1] - rgba_f_[k]) / (s_f_[k + 1] - s_f_[k]);
+  }
+  bucket_segment_.assign(kBuckets + 1, -1);
+  for (int b = 0; b < kBuckets; ++b) {
+    const float lo = static_cast<float>(b) / kBuckets, hi = static_cast<float>(b + 1) / kBuckets;
+    for (int k = 0; k + 1 < n; ++k)
+      if (s_f_[k] < lo && s_f_[k + 1] > hi) bucket_segment_[b] = k;
+  }
 }
 
-glm::vec4 TransferFunction::evaluate(float s) const {
+glm::vec4 TransferFunction::evaluate_slow(float s) const {
   const int n = static_cast<int>(s_f_.size());
   if (!(s > s_f_.front())) return rgba_f_.front();  // also catches NaN
   if (s >= s_f_.back()) return rgba_f_.back();
@@ -91,6 +104,16 @@ glm::vec4 associated_segment(const glm::vec4& straight, float length_over_refere
   const float corrected =
       a >= 1.0f ? 1.0f : -std::expm1(length_over_reference * std::log1p(-a));
   return glm::vec4(glm::vec3(straight) * corrected, corrected);
+}
+
+OpacityCorrection::OpacityCorrection(float length_over_reference) : k_(length_over_reference) {
+  constexpr int kIntervals = 8192;
+  scale_ = kIntervals / kExactAbove;
+  table_.resize(kIntervals + 2);
+  for (int i = 0; i <= kIntervals + 1; ++i) {
+    const double a = std::min(1.0, static_cast<double>(i) / scale_);
+    table_[i] = a >= 1.0 ? 1.0f : static_cast<float>(-std::expm1(k_ * std::log1p(-a)));
+  }
 }
 
 }  // namespace hvr

@@ -82,6 +82,7 @@ class AnalyticFieldSampler {
 // The per-frame constants of the optical model.
 struct MarchSettings {
   double step = 0.25;                 // world units
+  OpacityCorrection full_step{0.25f}; // for samples that stand for exactly one step
   double reference_length = 1.0;      // world units
   float early_termination = 1.0f;     // stop once opacity >= this (1: never)
   bool shading = false;
@@ -115,7 +116,53 @@ std::optional<double> first_hit_grid(const GridField& field, const IndexRay& ray
 std::optional<double> first_hit_analytic(const AnalyticFieldSampler& field, const IndexRay& ray, Span span,
                                          const MarchSettings& s, std::uint64_t& samples);
 
-// ---- implementation of the templates ----
+// ---- implementation of the inline functions and templates ----
+
+namespace detail {
+// Base cell and weights for trilinear interpolation at p (index space, inside [0, dims - 1]).
+struct Trilinear {
+  std::size_t base;
+  std::size_t dx, dy, dz;
+  float fx, fy, fz;
+};
+inline Trilinear locate(const glm::dvec3& p, const glm::ivec3& dims) {
+  Trilinear t;
+  int c[3];
+  float f[3];
+  for (int a = 0; a < 3; ++a) {
+    const double q = std::clamp(p[a], 0.0, static_cast<double>(dims[a] - 1));
+    int i = static_cast<int>(q);
+    if (i > dims[a] - 2) i = std::max(dims[a] - 2, 0);
+    c[a] = i;
+    f[a] = static_cast<float>(q - i);
+  }
+  t.dx = dims.x > 1 ? 1 : 0;
+  t.dy = dims.y > 1 ? static_cast<std::size_t>(dims.x) : 0;
+  t.dz = dims.z > 1 ? static_cast<std::size_t>(dims.x) * dims.y : 0;
+  t.base = (static_cast<std::size_t>(c[2]) * dims.y + c[1]) * dims.x + c[0];
+  t.fx = f[0]; t.fy = f[1]; t.fz = f[2];
+  return t;
+}
+template <class T>
+inline T interpolate(const std::vector<T>& v, const Trilinear& t) {
+  const std::size_t b = t.base;
+  const T c00 = v[b] + (v[b + t.dx] - v[b]) * t.fx;
+  const T c10 = v[b + t.dy] + (v[b + t.dy + t.dx] - v[b + t.dy]) * t.fx;
+  const T c01 = v[b + t.dz] + (v[b + t.dz + t.dx] - v[b + t.dz]) * t.fx;
+  const T c11 = v[b + t.dz + t.dy] + (v[b + t.dz + t.dy + t.dx] - v[b + t.dz + t.dy]) * t.fx;
+  const T c0 = c00 + (c10 - c00) * t.fy;
+  const T c1 = c01 + (c11 - c01) * t.fy;
+  return c0 + (c1 - c0) * t.fz;
+}
+}  // namespace detail
+
+inline float GridField::sample(const glm::dvec3& p) const {
+  return detail::interpolate(s_, detail::locate(p, dims_));
+}
+inline glm::vec3 GridField::gradient(const glm::dvec3& p) const {
+  return detail::interpolate(gradients_, detail::locate(p, dims_));
+}
+
 
 inline glm::vec3 shade(const glm::vec3& color, const glm::vec3& gradient, const glm::vec3& to_viewer,
                        const MarchSettings& s) {
@@ -139,18 +186,18 @@ glm::vec4 march_dvr(const Field& field, const TransferFunction& tf, const IndexR
   const double k_last = std::floor(span.t_out / step);
   const glm::vec3 to_viewer = -glm::vec3(ray.world_direction);
   const float inv_ref = static_cast<float>(1.0 / s.reference_length);
-  auto contribute = [&](double t, double length) {
+  auto contribute = [&](double t, double length, bool full_length) {
     const glm::dvec3 p = ray.origin + t * ray.direction;
     const float v = field.sample(p);
     ++samples;
     glm::vec4 c = tf.evaluate(v);
     if (c.a <= 0.0f) return;
     if (s.shading) c = glm::vec4(shade(glm::vec3(c), field.gradient(p), to_viewer, s), c.a);
-    const glm::vec4 seg = associated_segment(c, static_cast<float>(length) * inv_ref);
+    const glm::vec4 seg = full_length ? s.full_step.segment(c) : associated_segment(c, static_cast<float>(length) * inv_ref);
     acc += (1.0f - acc.a) * seg;
   };
   if (k_first > k_last) {  // no lattice point inside: one sample for the whole (short) span
-    contribute(0.5 * (span.t_in + span.t_out), span.t_out - span.t_in);
+    contribute(0.5 * (span.t_in + span.t_out), span.t_out - span.t_in, false);
     return acc;
   }
   for (double k = k_first; k <= k_last; k += 1.0) {
@@ -164,9 +211,10 @@ glm::vec4 march_dvr(const Field& field, const TransferFunction& tf, const IndexR
         }
       }
     }
+    const bool interior = k != k_first && k != k_last;
     const double lo = k == k_first ? span.t_in : t - 0.5 * step;
     const double hi = k == k_last ? span.t_out : t + 0.5 * step;
-    contribute(t, hi - lo);
+    contribute(t, hi - lo, interior);
     if (acc.a >= s.early_termination) break;
   }
   return acc;

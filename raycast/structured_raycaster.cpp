@@ -54,48 +54,6 @@ GridField::GridField(const Volume& volume, const ValueWindow& window, bool with_
       }
 }
 
-namespace {
-// Base cell and weights for trilinear interpolation at p (index space, inside [0, dims - 1]).
-struct Trilinear {
-  std::size_t base;
-  std::size_t dx, dy, dz;
-  float fx, fy, fz;
-};
-inline Trilinear locate(const glm::dvec3& p, const glm::ivec3& dims) {
-  Trilinear t;
-  int c[3];
-  float f[3];
-  for (int a = 0; a < 3; ++a) {
-    const double q = std::clamp(p[a], 0.0, static_cast<double>(dims[a] - 1));
-    int i = static_cast<int>(q);
-    if (i > dims[a] - 2) i = std::max(dims[a] - 2, 0);
-    c[a] = i;
-    f[a] = static_cast<float>(q - i);
-  }
-  t.dx = dims.x > 1 ? 1 : 0;
-  t.dy = dims.y > 1 ? static_cast<std::size_t>(dims.x) : 0;
-  t.dz = dims.z > 1 ? static_cast<std::size_t>(dims.x) * dims.y : 0;
-  t.base = (static_cast<std::size_t>(c[2]) * dims.y + c[1]) * dims.x + c[0];
-  t.fx = f[0]; t.fy = f[1]; t.fz = f[2];
-  return t;
-}
-template <class T>
-inline T interpolate(const std::vector<T>& v, const Trilinear& t) {
-  const std::size_t b = t.base;
-  const T c00 = v[b] + (v[b + t.dx] - v[b]) * t.fx;
-  const T c10 = v[b + t.dy] + (v[b + t.dy + t.dx] - v[b + t.dy]) * t.fx;
-  const T c01 = v[b + t.dz] + (v[b + t.dz + t.dx] - v[b + t.dz]) * t.fx;
-  const T c11 = v[b + t.dz + t.dy] + (v[b + t.dz + t.dy + t.dx] - v[b + t.dz + t.dy]) * t.fx;
-  const T c0 = c00 + (c10 - c00) * t.fy;
-  const T c1 = c01 + (c11 - c01) * t.fy;
-  return c0 + (c1 - c0) * t.fz;
-}
-}  // namespace
-
-float GridField::sample(const glm::dvec3& p) const { return interpolate(s_, locate(p, dims_)); }
-
-glm::vec3 GridField::gradient(const glm::dvec3& p) const { return interpolate(gradients_, locate(p, dims_)); }
-
 void GridField::corners(const glm::ivec3& c, CellCorners& out) const {
   for (int n = 0; n < 8; ++n) {
     const int i = c.x + (n & 1), j = c.y + ((n >> 1) & 1), k = c.z + ((n >> 2) & 1);
@@ -253,6 +211,7 @@ void StructuredRaycaster::prepare(const Scene& scene) {
   settings_ = MarchSettings{};
   settings_.step = options_.step * scene.reference_length;
   settings_.reference_length = scene.reference_length;
+  settings_.full_step = OpacityCorrection(static_cast<float>(options_.step));
   settings_.early_termination = static_cast<float>(options_.early_termination);
   settings_.shading = scene.shading.enabled;
   settings_.phong = scene.shading;

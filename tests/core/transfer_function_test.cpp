@@ -58,3 +58,24 @@ TEST(TransferFunction, OpacityCorrectionFollowsTheSegmentLength) {
 
 }  // namespace
 }  // namespace hvr
+
+namespace hvr {
+namespace {
+
+// The tabulated correction stays within its documented bound (h^2/8 max|f''| < 5e-6) of the exact
+// formula for every step the options allow.
+TEST(TransferFunction, TabulatedOpacityCorrectionIsWithinItsBound) {
+  for (float k : {0.001f, 0.05f, 0.15f, 0.25f, 0.5f, 1.0f, 1.5f, 3.0f, 16.0f}) {
+    const OpacityCorrection table(k);
+    double worst = 0.0;
+    for (int i = 0; i <= 100000; ++i) {
+      const float a = static_cast<float>(i) / 100000.0f;
+      const double exact = 1.0 - std::pow(1.0 - static_cast<double>(a), static_cast<double>(k));
+      worst = std::max(worst, std::abs(table.alpha(a) - exact));
+    }
+    EXPECT_LE(worst, 5e-6) << "k " << k;
+  }
+}
+
+}  // namespace
+}  // namespace hvr
