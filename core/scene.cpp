@@ -29,7 +29,7 @@ glm::vec<N, double> read_vector(JsonReader& r, std::string_view key, glm::vec<N,
   const auto& j = r.raw(key);
   if (j.is_null()) return fallback;
   if (!j.is_array() || j.size() != N) r.fail(key, "expected an array of " + std::to_string(N) + " numbers");
-  glm::vec<N, double> v;
+  glm::vec<N, double> v(0.0);
   for (int i = 0; i < N; ++i) {
     if (!j[i].is_number()) r.fail(key, "element " + std::to_string(i) + " is not a number");
     v[i] = j[i].get<double>();

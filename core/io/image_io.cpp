@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <cmath>
 #include <cstdint>
+#include <limits>
 #include <string>
 #include <vector>
 
@@ -83,7 +84,9 @@ void write_image(const Image& image, const fs::path& path) {
     auto out = OIIO::ImageOutput::create(temp.string());
     if (!out) detail::write_failed(path, "OpenImageIO: " + OIIO::geterror());
     if (!out->open(temp.string(), spec) || !out->write_image(type, data) || !out->close()) {
-      detail::write_failed(path, "OpenImageIO: " + out->geterror());
+      std::string message = out->geterror();
+      std::replace(message.begin(), message.end(), '\n', ' ');
+      detail::write_failed(path, "OpenImageIO: " + message);
     }
   });
 }
@@ -107,6 +110,13 @@ Image read_image(const fs::path& path) {
   }
   if (spec.width < 1 || spec.height < 1 || spec.depth != 1) {
     detail::fail(path, "image size ", spec.width, "x", spec.height, "x", spec.depth, " is not 2-D");
+  }
+  // The header's size is checked before the float buffer it implies (16 bytes a pixel) exists.
+  constexpr std::int64_t kMaxPixels = std::int64_t{1} << 28;
+  if (spec.width > kMaxVolumeExtent || spec.height > kMaxVolumeExtent ||
+      std::int64_t{spec.width} * spec.height > kMaxPixels) {
+    detail::fail(path, "image size ", spec.width, "x", spec.height, " is over the limit of ", kMaxVolumeExtent,
+                 " a side and ", kMaxPixels, " pixels");
   }
   const int channels = spec.nchannels;
   const int alpha = spec.alpha_channel >= 0 ? spec.alpha_channel : (channels == 2 || channels == 4 ? channels - 1 : -1);

@@ -1,5 +1,7 @@
 // NRRD volumes (.nrrd attached, .nhdr detached; raw or gzip encoding), parsed by hand from the
 // NRRD0001-0005 format (teem.sourceforge.net/nrrd/format.html), and the gzip .nrrd writer.
+#include <algorithm>
+#include <cctype>
 #include <cerrno>
 #include <cmath>
 #include <cstring>
@@ -71,7 +73,10 @@ std::string quoted(std::string_view text) {
     if (!std::isprint(static_cast<unsigned char>(c))) return "(unprintable)";
   }
   if (text.size() > 60) return "\"" + std::string(text.substr(0, 60)) + "...\"";
-  return "\"" + std::string(text) + "\"";
+  // Appending, not "\"" + std::string(...): GCC 12 reports a false -Wrestrict for that at -O2.
+  std::string out = "\"";
+  out.append(text).append("\"");
+  return out;
 }
 
 std::string collapse_spaces(std::string_view text) {

@@ -3,6 +3,7 @@
 #include <cerrno>
 #include <cstring>
 #include <fstream>
+#include <limits>
 
 #include <nlohmann/json.hpp>
 
@@ -58,8 +59,9 @@ Volume read_raw(const fs::path& path) {
   const json& dims = doc.at("dims");
   if (!dims.is_array() || dims.size() != 3) fail(sidecar, "dims: expected an array of 3 integers");
   for (std::size_t a = 0; a < 3; ++a) {
-    if (dims[a].is_number_unsigned() && dims[a].get<std::uint64_t>() > std::uint64_t{INT64_MAX}) {
-      header.dims[a] = INT64_MAX;  // still rejected, by the extent check, with the rule's message
+    constexpr std::int64_t kMax = std::numeric_limits<std::int64_t>::max();
+    if (dims[a].is_number_unsigned() && dims[a].get<std::uint64_t>() > static_cast<std::uint64_t>(kMax)) {
+      header.dims[a] = kMax;  // still rejected, by the extent check, with the rule's message
     } else if (dims[a].is_number_integer()) {
       header.dims[a] = dims[a].get<std::int64_t>();
     } else {

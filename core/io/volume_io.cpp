@@ -13,7 +13,6 @@
 #include <cstring>
 #include <fstream>
 #include <limits>
-#include <memory>
 
 #include <zlib.h>
 
@@ -262,6 +261,12 @@ Volume read_voxels(const fs::path& path, const VolumeHeader& header, const DataL
   auto mismatch = [&](const std::string& holds) {
     fail(path, "header says ", describe(header), " = ", expected, " bytes, ", holds);
   };
+  // Volume's constructor checks spacing, origin and its byte limit, naming the file.
+  auto allocate = [&] {
+    return Volume(glm::ivec3(static_cast<int>(header.dims[0]), static_cast<int>(header.dims[1]),
+                             static_cast<int>(header.dims[2])),
+                  stored_type(header.type), header.spacing, header.origin, path.string());
+  };
 
   if (!layout.gzip) {
     const std::uint64_t size = file_size(path, layout.file);
@@ -283,9 +288,7 @@ Volume read_voxels(const fs::path& path, const VolumeHeader& header, const DataL
                  (layout.trailing == Trailing::kWhitespace ? " (only one data array is supported)" : ""));
       }
     }
-    Volume volume(glm::ivec3(static_cast<int>(header.dims[0]), static_cast<int>(header.dims[1]),
-                             static_cast<int>(header.dims[2])),
-                  stored_type(header.type), header.spacing, header.origin, path.string());
+    Volume volume = allocate();
     FileReader reader(path, layout.file, layout.offset);
     decode(path, reader, header.type, layout.endian != native_endian(), volume);
     return volume;
@@ -309,9 +312,7 @@ Volume read_voxels(const fs::path& path, const VolumeHeader& header, const DataL
     // All voxels decoded but the stream stops before its CRC: the data cannot be trusted.
     if (counter.truncated()) fail(path, "the gzip stream is truncated (its end and checksum are missing)");
   }
-  Volume volume(glm::ivec3(static_cast<int>(header.dims[0]), static_cast<int>(header.dims[1]),
-                           static_cast<int>(header.dims[2])),
-                stored_type(header.type), header.spacing, header.origin, path.string());
+  Volume volume = allocate();
   GzipReader reader(path, layout.file, layout.offset);
   skip(reader, layout.decoded_offset);
   decode(path, reader, header.type, layout.endian != native_endian(), volume);
@@ -397,8 +398,10 @@ std::atomic<unsigned> temp_counter{0};
 }  // namespace
 
 fs::path temp_path_for(const fs::path& target, bool keep_extension) {
-  std::string name = "." + target.filename().string() + ".tmp-" + std::to_string(::getpid()) + "-" +
-                     std::to_string(temp_counter.fetch_add(1));
+  // Appending, not "." + string: GCC 12 reports a false -Wrestrict for that at -O2.
+  std::string name = ".";
+  name += target.filename().string();
+  name += ".tmp-" + std::to_string(::getpid()) + "-" + std::to_string(temp_counter.fetch_add(1));
   if (keep_extension) name += target.extension().string();
   return target.parent_path() / name;
 }
@@ -458,6 +461,7 @@ Volume read_volume(const std::filesystem::path& path) {
 }
 
 void write_volume(const Volume& volume, const std::filesystem::path& path) {
+  HVR_CHECK(volume.voxel_count() > 0);  // a default-constructed Volume is not a volume
   switch (volume_format(path)) {
     case VolumeFormat::kNrrd:
       if (detail::to_lower(path.extension().string()) != ".nrrd") break;

@@ -1,9 +1,11 @@
 // Legacy VTK STRUCTURED_POINTS volumes (.vtk), ASCII or BINARY (big-endian, as the legacy
 // format specifies), with one scalar point-data array.
+#include <cctype>
 #include <cerrno>
 #include <cstring>
 #include <fstream>
-#include <limits>
+#include <type_traits>
+#include <utility>
 
 #include "core/io/readers.h"
 
@@ -28,7 +30,10 @@ std::string printable(std::string_view text) {
   for (char c : text) {
     if (!std::isprint(static_cast<unsigned char>(c))) return "(unprintable)";
   }
-  return "\"" + std::string(text.substr(0, 60)) + (text.size() > 60 ? "...\"" : "\"");
+  // Appending, not "\"" + std::string(...): GCC 12 reports a false -Wrestrict for that at -O2.
+  std::string out = "\"";
+  out.append(text.substr(0, 60)).append(text.size() > 60 ? "...\"" : "\"");
+  return out;
 }
 
 // The next line that is not blank, split into tokens; empty at the end of the file.

@@ -13,6 +13,7 @@
 #include <sstream>
 #include <limits>
 #include <string>
+#include <string_view>
 #include <vector>
 
 #include <gmock/gmock.h>
@@ -122,6 +123,14 @@ void expect_identical(const Volume& actual, const Volume& expected) {
   EXPECT_EQ(std::memcmp(actual.data(), expected.data(), actual.size_bytes()), 0);
 }
 
+// "<prefix><n><suffix>". Built by appending: GCC 12 at -O2 reports a false -Wrestrict for
+// "literal" + std::to_string(n).
+std::string numbered(std::string prefix, long long n, std::string_view suffix) {
+  prefix += std::to_string(n);
+  prefix += suffix;
+  return prefix;
+}
+
 const glm::dvec3 kSpacing(0.1, 1.0 / 3.0, 2.5e-3);
 const glm::dvec3 kOrigin(-12.345, 0.0, 1e6 / 7.0);
 
@@ -202,7 +211,7 @@ TEST(VolumeIo, ReadsNiftiOfEachType) {
       file.datatype = c.datatype;
       file.bitpix = c.bitpix;
       file.data = c.data;
-      const fs::path path = dir / ("t" + std::to_string(c.datatype) + (gz ? ".nii.gz" : ".nii"));
+      const fs::path path = dir / numbered("t", c.datatype, gz ? ".nii.gz" : ".nii");
       write_file(path, gz ? gzip(file.bytes()) : file.bytes());
       SCOPED_TRACE(path.string());
       const Volume v = read_volume(path);
@@ -374,7 +383,7 @@ TEST(VolumeIo, RejectsNiftiUnsupportedDatatypes) {
     NiftiFile file;
     file.datatype = datatype;
     file.data = std::string(24 * 8, '\0');
-    const fs::path path = dir / ("dt" + std::to_string(datatype) + ".nii");
+    const fs::path path = dir / numbered("dt", datatype, ".nii");
     write_file(path, file.bytes());
     expect_rejected(path, "datatype " + name);
   }
@@ -391,7 +400,7 @@ TEST(VolumeIo, RejectsNiftiBadSpacing) {
     NiftiFile file;
     file.pixdim[2] = value;
     file.data = bytes_of(iota_u8(24));
-    const fs::path path = dir / ("s" + std::to_string(n++) + ".nii");
+    const fs::path path = dir / numbered("s", n++, ".nii");
     write_file(path, file.bytes());
     expect_rejected(path, phrase);
   }
@@ -655,7 +664,7 @@ TEST(VolumeIo, RejectsNrrdBadSpacing) {
   };
   int n = 0;
   for (const auto& [line, phrase] : cases) {
-    expect_nrrd_rejected(dir, "s" + std::to_string(n++) + ".nrrd", kGoodFields + line + "\n", data, phrase);
+    expect_nrrd_rejected(dir, numbered("s", n++, ".nrrd"), kGoodFields + line + "\n", data, phrase);
   }
 }
 
@@ -934,6 +943,15 @@ TEST(VolumeIo, RejectsVtkBadGeometry) {
   mismatch.replace(mismatch.find("POINT_DATA 8"), 12, "POINT_DATA 9");
   write_file(dir / "count.vtk", mismatch + "1 2 3 4 5 6 7 8 9\n");
   expect_rejected(dir / "count.vtk", "POINT_DATA 9 does not match DIMENSIONS 2x2x2 = 8");
+}
+
+TEST(VolumeIo, RejectsVtkOverVolumeLimit) {
+  const fs::path dir = test_dir();
+  const std::string header = vtk_header("BINARY", "65535 65535 5", "unsigned_char");
+  write_file(dir / "huge.vtk", header);
+  fs::resize_file(dir / "huge.vtk", header.size() + std::uint64_t{65535} * 65535 * 5);  // sparse
+  expect_rejected(dir / "huge.vtk", "more than the limit");
+  fs::remove(dir / "huge.vtk");
 }
 
 TEST(VolumeIo, RejectsMalformedVtk) {
