@@ -7,6 +7,7 @@
 #include <algorithm>
 #include <cmath>
 #include <cstdint>
+#include <limits>
 #include <memory>
 #include <vector>
 
@@ -53,8 +54,9 @@ class GridField {
   static constexpr int kBlock = 8;
   void build_empty_blocks(const TransferFunction& tf);
   bool has_empty_blocks() const { return !empty_.empty(); }
-  // When p lies in an empty block, the t at which the ray leaves it; otherwise -1.
-  double empty_block_exit(const IndexRay& ray, const glm::dvec3& p, double t) const;
+  // The t at which the ray leaves the block containing p (at parameter t), and whether that
+  // block is empty.
+  double block_exit(const IndexRay& ray, const glm::dvec3& p, bool& empty) const;
 
  private:
   glm::ivec3 dims_{0};
@@ -200,15 +202,18 @@ glm::vec4 march_dvr(const Field& field, const TransferFunction& tf, const IndexR
     contribute(0.5 * (span.t_in + span.t_out), span.t_out - span.t_in, false);
     return acc;
   }
+  double check_blocks_from = -std::numeric_limits<double>::infinity();  // inside a non-empty block until then
   for (double k = k_first; k <= k_last; k += 1.0) {
     const double t = k * step;
     if constexpr (requires { field.has_empty_blocks(); }) {
-      if (field.has_empty_blocks()) {
-        const double exit = field.empty_block_exit(ray, ray.origin + t * ray.direction, t);
-        if (exit >= 0.0) {  // every sample in the block is transparent: jump to the next lattice point past it
+      if (t >= check_blocks_from && field.has_empty_blocks()) {
+        bool empty = false;
+        const double exit = field.block_exit(ray, ray.origin + t * ray.direction, empty);
+        if (empty && exit > t) {  // every sample in the block is transparent: jump past it
           k = std::max(k, std::ceil(exit / step) - 1.0);
           continue;
         }
+        check_blocks_from = exit;  // look again once the ray has left this block
       }
     }
     const bool interior = k != k_first && k != k_last;

@@ -83,11 +83,11 @@ void GridField::build_empty_blocks(const TransferFunction& tf) {
       }
 }
 
-double GridField::empty_block_exit(const IndexRay& ray, const glm::dvec3& p, double t) const {
+double GridField::block_exit(const IndexRay& ray, const glm::dvec3& p, bool& empty) const {
   glm::ivec3 b;
   for (int a = 0; a < 3; ++a)
     b[a] = std::clamp(static_cast<int>(std::floor(p[a] / kBlock)), 0, blocks_[a] - 1);
-  if (!empty_[(static_cast<std::size_t>(b.z) * blocks_.y + b.y) * blocks_.x + b.x]) return -1.0;
+  empty = empty_[(static_cast<std::size_t>(b.z) * blocks_.y + b.y) * blocks_.x + b.x] != 0;
   double exit = std::numeric_limits<double>::infinity();
   for (int a = 0; a < 3; ++a) {
     const double d = ray.direction[a];
@@ -95,7 +95,7 @@ double GridField::empty_block_exit(const IndexRay& ray, const glm::dvec3& p, dou
     const double plane = d > 0 ? std::min<double>((b[a] + 1) * kBlock, dims_[a] - 1) : b[a] * kBlock;
     exit = std::min(exit, (plane - ray.origin[a]) / d);
   }
-  return exit > t ? exit : -1.0;
+  return exit;
 }
 
 // ---- continuous field ----
