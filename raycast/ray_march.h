@@ -178,6 +178,15 @@ inline glm::vec3 shade(const glm::vec3& color, const glm::vec3& gradient, const 
   return color * (s.phong.ambient + s.phong.diffuse * diffuse) + glm::vec3(s.phong.specular * spec);
 }
 
+// Straight colour (shaded when shading is on) and per-reference opacity at p.
+template <class Field>
+[[gnu::always_inline]] inline glm::vec4 classify(const Field& field, const TransferFunction& tf, const glm::dvec3& p,
+                                                 const MarchSettings& s, const glm::vec3& to_viewer) {
+  glm::vec4 c = tf.evaluate(field.sample(p));
+  if (s.shading && c.a > 0.0f) c = glm::vec4(shade(glm::vec3(c), field.gradient(p), to_viewer, s), c.a);
+  return c;
+}
+
 template <class Field>
 glm::vec4 march_dvr(const Field& field, const TransferFunction& tf, const IndexRay& ray, Span span,
                     const MarchSettings& s, std::uint64_t& samples) {
@@ -188,40 +197,47 @@ glm::vec4 march_dvr(const Field& field, const TransferFunction& tf, const IndexR
   const double k_last = std::floor(span.t_out / step);
   const glm::vec3 to_viewer = -glm::vec3(ray.world_direction);
   const float inv_ref = static_cast<float>(1.0 / s.reference_length);
-  auto contribute = [&](double t, double length, bool full_length) {
-    const glm::dvec3 p = ray.origin + t * ray.direction;
-    const float v = field.sample(p);
+  // A sample standing for a partial length (the chord's ends) takes the exact correction.
+  auto partial = [&](double t, double length) {
     ++samples;
-    glm::vec4 c = tf.evaluate(v);
-    if (c.a <= 0.0f) return;
-    if (s.shading) c = glm::vec4(shade(glm::vec3(c), field.gradient(p), to_viewer, s), c.a);
-    const glm::vec4 seg = full_length ? s.full_step.segment(c) : associated_segment(c, static_cast<float>(length) * inv_ref);
-    acc += (1.0f - acc.a) * seg;
+    const glm::vec4 c = classify(field, tf, ray.origin + t * ray.direction, s, to_viewer);
+    acc += (1.0f - acc.a) * associated_segment(c, static_cast<float>(length) * inv_ref);
   };
   if (k_first > k_last) {  // no lattice point inside: one sample for the whole (short) span
-    contribute(0.5 * (span.t_in + span.t_out), span.t_out - span.t_in, false);
+    partial(0.5 * (span.t_in + span.t_out), span.t_out - span.t_in);
     return acc;
   }
+  if (k_first == k_last) {  // one lattice point: it stands for the whole chord
+    partial(k_first * step, span.t_out - span.t_in);
+    return acc;
+  }
+  partial(k_first * step, k_first * step + 0.5 * step - span.t_in);
+  // Interior samples, each one full step: the hot loop, with the accumulator in registers.
+  glm::vec4 a = acc;
+  std::uint64_t n = 0;
   double check_blocks_from = -std::numeric_limits<double>::infinity();  // inside a non-empty block until then
-  for (double k = k_first; k <= k_last; k += 1.0) {
+  double k = k_first + 1.0;
+  for (; k < k_last && a.a < s.early_termination; k += 1.0) {
     const double t = k * step;
+    const glm::dvec3 p = ray.origin + t * ray.direction;
     if constexpr (requires { field.has_empty_blocks(); }) {
       if (t >= check_blocks_from && field.has_empty_blocks()) {
         bool empty = false;
-        const double exit = field.block_exit(ray, ray.origin + t * ray.direction, empty);
+        const double exit = field.block_exit(ray, p, empty);
         if (empty && exit > t) {  // every sample in the block is transparent: jump past it
-          k = std::max(k, std::ceil(exit / step) - 1.0);
+          k = std::max(k, std::min(std::ceil(exit / step), k_last) - 1.0);
           continue;
         }
         check_blocks_from = exit;  // look again once the ray has left this block
       }
     }
-    const bool interior = k != k_first && k != k_last;
-    const double lo = k == k_first ? span.t_in : t - 0.5 * step;
-    const double hi = k == k_last ? span.t_out : t + 0.5 * step;
-    contribute(t, hi - lo, interior);
-    if (acc.a >= s.early_termination) break;
+    ++n;
+    const glm::vec4 c = classify(field, tf, p, s, to_viewer);
+    if (c.a > 0.0f) a += (1.0f - a.a) * s.full_step.segment(c);
   }
+  samples += n;
+  acc = a;
+  if (acc.a < s.early_termination) partial(k_last * step, span.t_out - (k_last * step - 0.5 * step));
   return acc;
 }
 
