@@ -75,36 +75,14 @@ def marschner_lobb(n):
 # images
 
 
-def read_tiff_rgba(path):
-    """hvr's 16-bit TIFF (straight alpha) -> associated RGB float array [rows, cols, 3] in [0, 1],
-    row 0 at the top (hvr's convention).  Read with vtkTIFFReader; the orientation is normalised
-    here and checked (by the error being small) in the comparisons, not assumed."""
-    reader = vtk.vtkTIFFReader()
-    reader.SetFileName(path)
-    # Keep the file's row order (row 0 = top) instead of VTK's bottom-up default.
-    if hasattr(reader, "SetOrientationType"):
-        reader.SetOrientationType(1)  # ORIENTATION_TOPLEFT
-    reader.Update()
-    img = reader.GetOutput()
-    w, h, _ = img.GetDimensions()
-    arr = numpy_support.vtk_to_numpy(img.GetPointData().GetScalars())
-    nc = arr.shape[1] if arr.ndim == 2 else 1
-    scale = 65535.0 if arr.dtype == np.uint16 else 255.0 if arr.dtype == np.uint8 else 1.0
-    a = arr.reshape(h, w, nc).astype(np.float64) / scale
-    # vtkImageData rows run bottom-up in memory; ORIENTATION_TOPLEFT already put the file's top row
-    # at index 0 of the data.  Whatever the reader did, read_tiff_rgba_raw() below is the arbiter.
-    if nc == 4:
-        rgb = a[:, :, :3] * a[:, :, 3:4]
-    elif nc == 3:
-        rgb = a
-    else:
-        raise RuntimeError("%s: %d channels, expected RGB(A)" % (path, nc))
-    return rgb
-
-
 def read_tiff_raw(path):
-    """Minimal baseline-TIFF reader for hvr's own files (uncompressed or deflate, chunky RGBA,
-    8/16 bit), used to cross-check vtkTIFFReader's row order.  Returns None if unsupported."""
+    """Minimal baseline-TIFF reader for hvr's own files (uncompressed or deflate, strips or tiles,
+    chunky RGB/RGBA, 8/16 bit) -> associated RGB float array [rows, cols, 3] in [0, 1], row 0 at
+    the top.  Returns None if the file uses something else.
+
+    Why not vtkTIFFReader: VTK 9.1's reader returns garbage for hvr's 16-bit RGBA files (only two
+    non-zero channels; checked against this reader, whose output VTK's own render then matches to
+    about 1 LSB)."""
     import struct
     import zlib
     with open(path, "rb") as f:
@@ -181,12 +159,11 @@ def read_tiff_raw(path):
 
 
 def load_hvr_image(path):
-    """Associated RGB, row 0 at the top.  Prefers the raw reader (no orientation ambiguity); falls
-    back to vtkTIFFReader, whose row order is then fixed by comparing with the raw read if any."""
-    raw = read_tiff_raw(path)
-    if raw is not None:
-        return raw
-    return read_tiff_rgba(path)
+    """hvr's 16-bit TIFF (straight alpha) as associated RGB (= the colour over black), row 0 at the top."""
+    img = read_tiff_raw(path)
+    if img is None:
+        raise RuntimeError("%s: TIFF layout this script cannot read (expected hvr's own RGBA TIFF)" % path)
+    return img
 
 
 def errors(img, ref):
@@ -203,7 +180,7 @@ def errors(img, ref):
 
 
 def run_hvr(hvr, sets, out, frames, threads):
-    cmd = [hvr, "render", "-o", out, "--stats", "--threads", str(threads), "--frames", str(frames)]
+    cmd = [hvr, "render"] + (["-o", out] if out else []) + ["--stats", "--threads", str(threads), "--frames", str(frames)]
     for s in sets:
         cmd += ["--set", s]
     t0 = time.perf_counter()
@@ -354,6 +331,9 @@ def main():
     ap.add_argument("--reference-length", type=float, default=None,
                     help="transfer-function reference length, world (default: voxel spacing, hvr's default)")
     ap.add_argument("--threads", type=int, default=0, help="hvr --threads (default 0: all cores)")
+    ap.add_argument("--rounds", type=int, default=1,
+                    help="repeat the timings R times, alternating VTK and hvr, and pool the frames "
+                         "(fairer on a loaded machine; default 1)")
     ap.add_argument("--keep", metavar="DIR", help="keep the images in DIR")
     ap.add_argument("--json", metavar="PATH", help="also write the results as JSON")
     args = ap.parse_args()
@@ -368,9 +348,18 @@ def main():
                  "transfer_function.reference_length=%.17g" % ref_length,
                  "method.name=raycast"]
 
+    load_before = os.getloadavg()
     workdir = args.keep or tempfile.mkdtemp(prefix="hvr-peer-")
     os.makedirs(workdir, exist_ok=True)
     try:
+        # Run a private copy of the binary, so a rebuild during the run cannot mix two versions.
+        import hashlib
+        hvr_copy = os.path.join(workdir, "hvr-under-test")
+        shutil.copy2(hvr, hvr_copy)
+        with open(hvr_copy, "rb") as f:
+            hvr_sha = hashlib.sha256(f.read()).hexdigest()[:16]
+        hvr_mtime = time.strftime("%Y-%m-%d %H:%M:%S", time.localtime(os.path.getmtime(hvr)))
+        hvr = hvr_copy
         # hvr reference (fine step, no shortcuts).
         ref_path = os.path.join(workdir, "hvr_ref_step%g.tif" % args.ref_step)
         ref_stats = run_hvr(hvr, base_sets + ["method.step=%g" % args.ref_step], ref_path, 1, args.threads)
@@ -393,6 +382,8 @@ def main():
                    "prepare_ms": st.get("prepare_ms"), "samples": st.get("samples"), "image": path,
                    "bits": "16-bit TIFF"}
             row.update(errors(img, ref))
+            # What the same image would score through an 8-bit framebuffer, as VTK's is.
+            row["rmse_lsb_8bit"] = errors(np.rint(img * 255.0) / 255.0, ref)["rmse_lsb"]
             rows.append(row)
 
         # VTK at the same step.
@@ -401,6 +392,10 @@ def main():
         peer.window.Render()  # first render: builds the mapper's tables, GL context
         first_ms = (time.perf_counter() - t0) * 1e3
         times = peer.render_timed(args.frames)
+        # Check that a Render() with nothing modified is a full ray cast too (no cached image).
+        t0 = time.perf_counter()
+        peer.window.Render()
+        unmodified_ms = (time.perf_counter() - t0) * 1e3
         raw = peer.grab()
         # Orientation: VTK's rows run bottom-up; check both and keep the one that matches.
         cand = {"flipped": raw[::-1], "as-is": raw}
@@ -411,21 +406,33 @@ def main():
             save_png(vtk_img, os.path.join(workdir, "vtk.png"))
         vrow = {"key": "vtk", "label": "VTK FixedPointRayCast step %g" % args.step, "median_ms": median(times),
                 "frame_ms": times, "prepare_ms": first_ms, "samples": None, "bits": "8-bit framebuffer",
-                "orientation": orient, "other_orientation_rmse_lsb": errs["as-is" if orient == "flipped" else
-                                                                         "flipped"]["rmse_lsb"]}
+                "orientation": orient, "unmodified_render_ms": unmodified_ms,
+                "other_orientation_rmse_lsb": errs["as-is" if orient == "flipped" else "flipped"]["rmse_lsb"]}
         vrow.update(errs[orient])
         rows.insert(0, vrow)
 
-        # Sanity: a second timing of an unchanged scene must cost a full render (not a cached blit).
+        # More rounds: VTK, then each hvr case, again and again, so that both see the same load.
+        for _ in range(1, max(1, args.rounds)):
+            vrow["frame_ms"] += peer.render_timed(args.frames)
+            for (label, key, sets), row in zip(hvr_cases, rows[1:]):
+                row["frame_ms"] += run_hvr(hvr, base_sets + sets, None, args.frames, args.threads)["frame_ms"]
+        for row in rows:
+            row["median_ms"] = median(row["frame_ms"])
+            row["min_ms"] = min(row["frame_ms"])
+
         fast = next(r for r in rows if r["key"] == "hvr_fast")
         result = {
             "machine": {"nproc": os.cpu_count(), "cpu": cpu_model(), "vtk": vtk.vtkVersion.GetVTKVersion(),
-                        "vtk_threads": peer.threads(), "hvr_threads": args.threads or os.cpu_count()},
+                        "vtk_threads": peer.threads(), "hvr_threads": args.threads or os.cpu_count(),
+                        "loadavg_before": load_before, "loadavg_after": os.getloadavg(),
+                        "hvr_binary": {"path": os.path.abspath(args.hvr), "sha256_16": hvr_sha, "mtime": hvr_mtime}},
             "scene": {"size": args.size, "spacing": spacing, "reference_length": ref_length, "step": args.step,
-                      "step_world": step_world, "image": args.image, "view": view, "frames": args.frames},
+                      "step_world": step_world, "image": args.image, "view": view, "frames": args.frames,
+                      "rounds": max(1, args.rounds)},
             "reference": {"step": args.ref_step, "frame_ms": ref_stats["frame_ms_median"], "image": ref_path},
             "rows": rows,
             "speed_ratio_hvr_fast_over_vtk": vrow["median_ms"] / fast["median_ms"] if fast["median_ms"] else None,
+            "speed_ratio_hvr_fast_over_vtk_min": vrow["min_ms"] / fast["min_ms"] if fast["min_ms"] else None,
         }
         print_table(result)
         if args.json:
@@ -452,28 +459,36 @@ def print_table(r):
     m, s = r["machine"], r["scene"]
     print("machine: %d cores (%s); VTK %s (mapper threads %s); hvr --threads %d"
           % (m["nproc"], m["cpu"], m["vtk"], m["vtk_threads"], r["machine"]["hvr_threads"]))
+    print("hvr binary: %s (sha256 %s..., built %s)" % (m["hvr_binary"]["path"], m["hvr_binary"]["sha256_16"],
+                                                     m["hvr_binary"]["mtime"]))
+    print("load average before/after: %s / %s" % (" ".join("%.2f" % x for x in m["loadavg_before"]),
+                                                  " ".join("%.2f" % x for x in m["loadavg_after"])))
     print("scene: Marschner-Lobb %d^3, spacing %.6g, reference length %.6g, step %g ref = %.6g world, "
-          "image %dx%d, %d timed frames (2 warm-ups)"
+          "image %dx%d, %d timed frames (2 warm-ups) x %d round(s)"
           % (s["size"], s["spacing"], s["reference_length"], s["step"], s["step_world"], s["image"], s["image"],
-             s["frames"]))
+             s["frames"], s["rounds"]))
     print("errors vs hvr reference (step %g, %.1f ms), RGB of associated colour over black, LSB = 1/255"
           % (r["reference"]["step"], r["reference"]["frame_ms"]))
-    hdr = "%-40s %10s %8s %9s %8s %8s  %s" % ("renderer", "median_ms", "fps", "rmse_lsb", "max_lsb", "psnr_db",
-                                             "image compared")
+    hdr = "%-40s %10s %8s %8s %9s %8s %8s  %s" % ("renderer", "median_ms", "fps", "min_ms", "rmse_lsb", "max_lsb",
+                                                  "psnr_db", "image compared")
     print(hdr)
     print("-" * len(hdr))
     for row in r["rows"]:
         fps = 1e3 / row["median_ms"] if row["median_ms"] else float("inf")
-        print("%-40s %10.2f %8.2f %9.3f %8.2f %8.2f  %s" % (row["label"], row["median_ms"], fps, row["rmse_lsb"],
-                                                           row["max_lsb"], row["psnr_db"], row["bits"]))
+        print("%-40s %10.2f %8.2f %8.2f %9.3f %8.2f %8.2f  %s" % (row["label"], row["median_ms"], fps, row["min_ms"],
+                                                                 row["rmse_lsb"], row["max_lsb"], row["psnr_db"],
+                                                                 row["bits"]))
     v = r["rows"][0]
-    print("VTK first render (tables + context) %.1f ms; image orientation used: %s (other: rmse %.2f LSB)"
-          % (v["prepare_ms"], v["orientation"], v["other_orientation_rmse_lsb"]))
+    print("VTK: first render (tables + GL context) %.1f ms; a Render() with nothing modified %.1f ms (full re-cast);"
+          % (v["prepare_ms"], v["unmodified_render_ms"]))
+    print("     image orientation used: %s (the other orientation scores rmse %.2f LSB)"
+          % (v["orientation"], v["other_orientation_rmse_lsb"]))
     for row in r["rows"][1:]:
-        if row.get("prepare_ms") is not None:
-            print("%s: prepare %.2f ms, %s samples" % (row["label"], row["prepare_ms"], row["samples"]))
+        print("%s: prepare %.2f ms, %s samples; rmse if quantised to 8 bit like VTK's framebuffer: %.3f LSB"
+              % (row["label"], row["prepare_ms"] or 0.0, row["samples"], row["rmse_lsb_8bit"]))
     ratio = r["speed_ratio_hvr_fast_over_vtk"]
-    print("speed ratio (VTK ms / hvr-fast ms): %.2fx %s" % (ratio, "(hvr faster)" if ratio > 1 else "(VTK faster)"))
+    print("speed ratio (VTK ms / hvr-fast ms): %.2fx on medians %s, %.2fx on minima"
+          % (ratio, "(hvr faster)" if ratio > 1 else "(VTK faster)", r["speed_ratio_hvr_fast_over_vtk_min"]))
 
 
 if __name__ == "__main__":
