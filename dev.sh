@@ -8,7 +8,10 @@ cd "$(dirname "${BASH_SOURCE[0]}")"
 packages=(cmake g++ make pkg-config
           libglm-dev nlohmann-json3-dev libcli11-dev
           libopenimageio-dev libniftiio-dev libnifti2-dev libznz-dev zlib1g-dev
-          libgtest-dev libgmock-dev libbenchmark-dev)
+          libgtest-dev libgmock-dev libbenchmark-dev
+          libegl-dev libgl-dev libegl-mesa0 libgl1-mesa-dri)
+# Installed when the distribution still has it (Mesa 25.1 dropped OSMesa); hvr opens it at run time.
+optional_packages=(libosmesa6)
 
 install_missing() {
   local missing=()
@@ -23,8 +26,16 @@ install_missing() {
   DEBIAN_FRONTEND=noninteractive $sudo apt-get install -y -qq --no-install-recommends "${missing[@]}" >/dev/null
 }
 
+install_optional() {
+  for p in "$@"; do
+    dpkg-query -W -f='${Status}' "$p" 2>/dev/null | grep -q 'install ok installed' && continue
+    apt-cache show "$p" >/dev/null 2>&1 && install_missing "$p" || echo "dev.sh: $p is not available; skipping it" >&2
+  done
+}
+
 build() {
   install_missing "${packages[@]}"
+  install_optional "${optional_packages[@]}"
   local werror=OFF
   [ "${CI:-}" = "true" ] && werror=ON
   cmake -S . -B build -DCMAKE_BUILD_TYPE=Release -DHVR_WERROR=$werror >/dev/null

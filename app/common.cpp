@@ -8,11 +8,15 @@
 
 #include "core/errors.h"
 #include "core/json_reader.h"
+#include "gl/slice3d_renderer.h"
 #include "raycast/structured_raycaster.h"
 
 namespace hvr::app {
 
-void register_all_methods() { raycast::register_methods(); }
+void register_all_methods() {
+  raycast::register_methods();
+  gl::register_methods();
+}
 
 Scene load_scene_or_default(const std::string& path, const std::vector<std::string>& overrides) {
   if (!path.empty()) return load_scene(path, overrides);
@@ -28,12 +32,18 @@ double median(std::vector<double> v) {
   return n % 2 ? v[n / 2] : 0.5 * (v[n / 2 - 1] + v[n / 2]);
 }
 
+std::string& gl_backend() {
+  static std::string backend = "auto";
+  return backend;
+}
+
 TimedRender render_timed(const Scene& scene, const std::string& method, const nlohmann::json& method_options,
                          int threads, int frames, int warmups) {
   MethodOptions options;
   options.json = method_options;
   options.file = scene.file;
   options.threads = threads;
+  options.gl = gl_backend();
   auto renderer = make_renderer(method, options);
   TimedRender out;
   using clock = std::chrono::steady_clock;

@@ -12,6 +12,9 @@
 
 namespace hvr::app {
 
+// The --gl choice (auto | egl | osmesa) every GL method of this run uses.
+std::string& gl_backend();
+
 // Registers every module's methods (call once at start-up).
 void register_all_methods();
 

@@ -7,17 +7,24 @@
 #include "core/errors.h"
 #include "core/io/volume_io.h"
 #include "core/phantoms/phantoms.h"
+#include "gl/context.h"
 
 namespace hvr::app {
 
 void add_info_command(CLI::App& app) {
   struct Args {
     std::string file;
+    bool gl = false;
   };
   auto args = std::make_shared<Args>();
   auto* cmd = app.add_subcommand("info", "Describe a volume file (or, with no file, the methods and phantoms)");
   cmd->add_option("file", args->file, "Volume file: .nii, .nii.gz, .nrrd, .nhdr, .raw (+ .json sidecar), .vtk");
+  cmd->add_flag("--gl", args->gl, "Describe each OpenGL backend this machine offers");
   cmd->callback([args] {
+    if (args->gl) {
+      for (const auto& line : gl::describe_backends()) std::cout << line << "\n";
+      return;
+    }
     if (args->file.empty()) {
       std::cout << "methods:";
       for (const auto& m : registered_methods()) std::cout << " " << m;

@@ -9,6 +9,9 @@
 int main(int argc, char** argv) {
   CLI::App app{"hvr — headless hybrid volume renderer: every method, one scene, one reference"};
   app.require_subcommand(1);
+  app.add_option("--gl", hvr::app::gl_backend(), "OpenGL context for GL methods: auto (EGL, then OSMesa), egl, osmesa")
+      ->check(CLI::IsMember({"auto", "egl", "osmesa"}));
+  app.fallthrough();  // so that `hvr render ... --gl egl` reaches the option above
   hvr::app::register_all_methods();
   hvr::app::add_render_command(app);
   hvr::app::add_compare_command(app);

@@ -37,6 +37,7 @@ struct MethodOptions {
   nlohmann::json json = nlohmann::json::object();
   std::string file = "<options>";   // names the scene file in messages
   int threads = 0;                  // 0: all hardware threads
+  std::string gl = "auto";          // GL methods: "auto" | "egl" | "osmesa"
 };
 
 using RendererFactory = std::function<std::unique_ptr<Renderer>(const MethodOptions&)>;

@@ -92,4 +92,10 @@ struct ValueWindow {
 // its ends, which is what a window means).
 std::vector<float> normalised_samples(const Volume& volume, const ValueWindow& window);
 
+// Central differences of normalised samples (x fastest) at every voxel, one-sided at the faces,
+// in normalised units per world length (divided by the spacing): the gradients every shaded method
+// interpolates.
+std::vector<glm::vec3> central_difference_gradients(const std::vector<float>& samples, glm::ivec3 dims,
+                                                    glm::dvec3 spacing);
+
 }  // namespace hvr

@@ -35,23 +35,7 @@ Span clip_to_box(const IndexRay& ray, const glm::dvec3& hi, double t_min) {
 
 GridField::GridField(const Volume& volume, const ValueWindow& window, bool with_gradients)
     : dims_(volume.dims()), spacing_(volume.spacing()), s_(normalised_samples(volume, window)) {
-  if (!with_gradients) return;
-  gradients_.resize(s_.size());
-  const auto at = [&](int i, int j, int k) { return s_[volume.index(i, j, k)]; };
-  for (int k = 0; k < dims_.z; ++k)
-    for (int j = 0; j < dims_.y; ++j)
-      for (int i = 0; i < dims_.x; ++i) {
-        // Central differences inside, one-sided at the faces; world units.
-        auto diff = [&](int axis) -> float {
-          glm::ivec3 lo(i, j, k), hi(i, j, k);
-          if (lo[axis] > 0) --lo[axis];
-          if (hi[axis] < dims_[axis] - 1) ++hi[axis];
-          const int n = hi[axis] - lo[axis];
-          if (n == 0) return 0.0f;
-          return static_cast<float>((at(hi.x, hi.y, hi.z) - at(lo.x, lo.y, lo.z)) / (n * spacing_[axis]));
-        };
-        gradients_[volume.index(i, j, k)] = glm::vec3(diff(0), diff(1), diff(2));
-      }
+  if (with_gradients) gradients_ = central_difference_gradients(s_, dims_, spacing_);
 }
 
 void GridField::corners(const glm::ivec3& c, CellCorners& out) const {

@@ -1,0 +1,32 @@
+// Offscreen render targets with a chosen accumulation precision, read back into core's Image.
+#pragma once
+
+#include <string_view>
+
+#include "core/image.h"
+#include "gl/objects.h"
+
+namespace hvr::gl {
+
+enum class Precision { kRgba8, kRgba16f, kRgba32f };
+Precision parse_precision(std::string_view text, std::string_view what);
+std::string_view to_string(Precision p);
+
+class OffscreenTarget {
+ public:
+  OffscreenTarget(int width, int height, Precision precision);  // colour + depth24/stencil8
+  void bind() const;  // binds the framebuffer and sets the viewport
+  // Reads the colour attachment; GL's bottom-left origin becomes the Image's top row 0.
+  Image read() const;
+  int width() const { return width_; }
+  int height() const { return height_; }
+
+ private:
+  int width_, height_;
+  Precision precision_;
+  Framebuffer framebuffer_;
+  Texture color_;
+  Renderbuffer depth_stencil_;
+};
+
+}  // namespace hvr::gl

@@ -1,0 +1,53 @@
+// Program building from embedded shader sources.
+#include "gl/shaders.h"
+
+#include "core/errors.h"
+#include "gl/errors.h"
+
+namespace hvr::gl {
+
+std::string_view shader_source(std::string_view name) {
+  for (const auto& s : embedded_shaders())
+    if (s.name == name) return s.source;
+  throw InvariantError("shader " + std::string(name) + " is not embedded (add it to gl/CMakeLists.txt)");
+}
+
+namespace {
+Shader compile(GLenum type, std::string_view name) {
+  Shader shader(type);
+  const std::string_view source = shader_source(name);
+  const GLchar* text = source.data();
+  const GLint length = static_cast<GLint>(source.size());
+  glShaderSource(shader.id(), 1, &text, &length);
+  glCompileShader(shader.id());
+  GLint ok = 0;
+  glGetShaderiv(shader.id(), GL_COMPILE_STATUS, &ok);
+  if (!ok) {
+    char log[4096] = {};
+    glGetShaderInfoLog(shader.id(), sizeof log, nullptr, log);
+    // Mesa's log lines read "0:LINE(COLUMN): error: ..."; the file name makes them findable.
+    throw GlError("shaders/" + std::string(name) + ": compile failed: " + log);
+  }
+  return shader;
+}
+}  // namespace
+
+Program build_program(std::string_view vertex_name, std::string_view fragment_name) {
+  Shader vs = compile(GL_VERTEX_SHADER, vertex_name);
+  Shader fs = compile(GL_FRAGMENT_SHADER, fragment_name);
+  Program program;
+  glAttachShader(program.id(), vs.id());
+  glAttachShader(program.id(), fs.id());
+  glLinkProgram(program.id());
+  GLint ok = 0;
+  glGetProgramiv(program.id(), GL_LINK_STATUS, &ok);
+  if (!ok) {
+    char log[4096] = {};
+    glGetProgramInfoLog(program.id(), sizeof log, nullptr, log);
+    throw GlError("shaders/" + std::string(vertex_name) + " + " + std::string(fragment_name) + ": link failed: " + log);
+  }
+  check("link " + std::string(fragment_name));
+  return program;
+}
+
+}  // namespace hvr::gl

@@ -1,0 +1,245 @@
+// slice3d: the volume as one 3D texture, proxy polygons cut from the domain box by planes
+// perpendicular to the view axis on the lattice t = k * step (the ray caster's lattice), drawn back
+// to front with "over" on associated colours. World space on the CPU; the fragment shader maps
+// world to texture coordinates.
+#include "gl/slice3d_renderer.h"
+
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+
+#include "core/errors.h"
+#include "core/json_reader.h"
+#include "gl/errors.h"
+#include "gl/shaders.h"
+
+namespace hvr::gl {
+
+Slice3dOptions parse_slice3d_options(const MethodOptions& options) {
+  Slice3dOptions o;
+  JsonReader r(options.json, options.file, "method");
+  o.step = r.number("step", o.step, 1e-3, 16.0);
+  o.slices = r.integer("slices", 0, 0, 100000);
+  o.accumulation = parse_precision(r.string("precision", "rgba16f"), r.where("precision"));
+  o.tf_size = r.integer("tf_size", o.tf_size, 2, 65536);
+  r.finish();
+  o.context = parse_context_kind(options.gl, "--gl");
+  return o;
+}
+
+Slice3dRenderer::Slice3dRenderer(const Slice3dOptions& options)
+    : context_(shared_context(options.context)), options_(options) {
+  program_ = build_program("slice3d.vert", "slice3d.frag");
+}
+
+namespace {
+
+void set_texture_parameters(GLenum target, GLint filter) {
+  glTexParameteri(target, GL_TEXTURE_MIN_FILTER, filter);
+  glTexParameteri(target, GL_TEXTURE_MAG_FILTER, filter);
+  glTexParameteri(target, GL_TEXTURE_WRAP_S, GL_CLAMP_TO_EDGE);
+  glTexParameteri(target, GL_TEXTURE_WRAP_T, GL_CLAMP_TO_EDGE);
+  glTexParameteri(target, GL_TEXTURE_WRAP_R, GL_CLAMP_TO_EDGE);
+}
+
+// The polygon where the plane dot(x, n) = c cuts the box [lo, hi], as a triangle fan appended to
+// `out` (nothing when the plane misses the box or only touches it).
+void append_slice(const glm::dvec3& lo, const glm::dvec3& hi, const glm::dvec3& n, double c, const glm::dvec3& u,
+                  const glm::dvec3& v, std::vector<float>& out) {
+  glm::dvec3 points[12];
+  int count = 0;
+  for (int axis = 0; axis < 3; ++axis) {
+    const int a1 = (axis + 1) % 3, a2 = (axis + 2) % 3;
+    for (int e = 0; e < 4; ++e) {
+      glm::dvec3 p0, p1;
+      p0[a1] = p1[a1] = (e & 1) ? hi[a1] : lo[a1];
+      p0[a2] = p1[a2] = (e & 2) ? hi[a2] : lo[a2];
+      p0[axis] = lo[axis];
+      p1[axis] = hi[axis];
+      const double d0 = glm::dot(p0, n) - c, d1 = glm::dot(p1, n) - c;
+      if ((d0 < 0) == (d1 < 0) || d0 == d1) continue;
+      points[count++] = p0 + (p1 - p0) * (d0 / (d0 - d1));
+    }
+  }
+  if (count < 3) return;
+  glm::dvec3 centre(0.0);
+  for (int i = 0; i < count; ++i) centre += points[i];
+  centre /= count;
+  // Order the (at most 6) corners by angle about the centre: insertion sort.
+  double angle[12];
+  for (int i = 0; i < count; ++i) angle[i] = std::atan2(glm::dot(points[i] - centre, v), glm::dot(points[i] - centre, u));
+  for (int i = 1; i < count; ++i)
+    for (int j = i; j > 0 && angle[j] < angle[j - 1]; --j) {
+      std::swap(angle[j], angle[j - 1]);
+      std::swap(points[j], points[j - 1]);
+    }
+  for (int i = 1; i + 1 < count; ++i)
+    for (const glm::dvec3& p : {points[0], points[i], points[i + 1]})
+      out.insert(out.end(), {static_cast<float>(p.x), static_cast<float>(p.y), static_cast<float>(p.z)});
+}
+
+glm::mat4 to_float(const glm::dmat4& m) { return glm::mat4(m); }
+
+}  // namespace
+
+void Slice3dRenderer::prepare(const Scene& scene) {
+  context_->make_current();
+  scene_ = &scene;
+  const Volume& volume = *scene.volume;
+  empty_domain_ = glm::any(glm::lessThan(volume.dims(), glm::ivec3(2)));
+  if (scene.mode == Mode::kIso)
+    throw InputError(scene.file + ": mode: slice3d renders dvr and mip (iso-surfaces are gl-iso's)");
+  if (empty_domain_) return;
+  const glm::ivec3 d = volume.dims();
+  const int limit = context_->info().max_3d_texture_size;
+  if (d.x > limit || d.y > limit || d.z > limit)
+    throw InputError(scene.volume_name + ": " + std::to_string(d.x) + "x" + std::to_string(d.y) + "x" +
+                     std::to_string(d.z) + " exceeds the driver's 3D texture limit " + std::to_string(limit) +
+                     " (bricking is not implemented yet)");
+  // Integer data stays in its own type; the shader normalises. Float data is sanitised and
+  // normalised on upload (NaN/Inf policy of docs/optical-model.md).
+  glPixelStorei(GL_UNPACK_ALIGNMENT, 1);
+  glActiveTexture(GL_TEXTURE0);
+  glBindTexture(GL_TEXTURE_3D, volume_.id());
+  const double lo = scene.window.lo, width = scene.window.hi - scene.window.lo;
+  std::vector<float> normalised;
+  if (volume.type() == ScalarType::kFloat32) {
+    normalised = normalised_samples(volume, scene.window);
+    glTexImage3D(GL_TEXTURE_3D, 0, GL_R32F, d.x, d.y, d.z, 0, GL_RED, GL_FLOAT, normalised.data());
+    value_scale_ = 1.0f;
+    value_offset_ = 0.0f;
+  } else {
+    const bool bytes = volume.type() == ScalarType::kUint8;
+    const double type_max = bytes ? 255.0 : 65535.0;
+    glTexImage3D(GL_TEXTURE_3D, 0, bytes ? GL_R8 : GL_R16, d.x, d.y, d.z, 0, GL_RED,
+                 bytes ? GL_UNSIGNED_BYTE : GL_UNSIGNED_SHORT, volume.data());
+    value_scale_ = width > 0 ? static_cast<float>(type_max / width) : 0.0f;
+    value_offset_ = width > 0 ? static_cast<float>(-lo / width) : 0.0f;
+  }
+  set_texture_parameters(GL_TEXTURE_3D, GL_LINEAR);
+  check("slice3d: upload volume " + std::to_string(d.x) + "x" + std::to_string(d.y) + "x" + std::to_string(d.z));
+  if (scene.shading.enabled) {  // the gradient texture exists only when something is shaded
+    if (normalised.empty()) normalised = normalised_samples(volume, scene.window);
+    const auto g = central_difference_gradients(normalised, d, volume.spacing());
+    glBindTexture(GL_TEXTURE_3D, gradient_.id());
+    glTexImage3D(GL_TEXTURE_3D, 0, GL_RGB32F, d.x, d.y, d.z, 0, GL_RGB, GL_FLOAT, g.data());
+    set_texture_parameters(GL_TEXTURE_3D, GL_LINEAR);
+    check("slice3d: upload gradients");
+  }
+  const auto lut = scene.transfer_function.lut(options_.tf_size);
+  glBindTexture(GL_TEXTURE_2D, transfer_function_.id());
+  glTexImage2D(GL_TEXTURE_2D, 0, GL_RGBA32F, options_.tf_size, 1, 0, GL_RGBA, GL_FLOAT, lut.data());
+  set_texture_parameters(GL_TEXTURE_2D, GL_LINEAR);
+  check("slice3d: upload transfer function");
+}
+
+Image Slice3dRenderer::render(const View& view, FrameStats& stats) {
+  HVR_CHECK(scene_ != nullptr);
+  context_->make_current();
+  const Scene& scene = *scene_;
+  if (empty_domain_) return Image(view.width, view.height, scene.background);
+  const auto start = std::chrono::steady_clock::now();
+  const Volume& volume = *scene.volume;
+  const glm::dvec3 lo = volume.world_min(), hi = volume.world_max();
+
+  // Planes perpendicular to the view axis at distance t = k * step from the eye (plane).
+  const double diameter = glm::length(hi - lo);
+  const double step = options_.slices > 0 ? diameter / options_.slices : options_.step * scene.reference_length;
+  double d_min = 1e300, d_max = -1e300;
+  for (int c = 0; c < 8; ++c) {
+    const glm::dvec3 p((c & 1) ? hi.x : lo.x, (c & 2) ? hi.y : lo.y, (c & 4) ? hi.z : lo.z);
+    const double d = glm::dot(p - view.eye, view.forward);
+    d_min = std::min(d_min, d);
+    d_max = std::max(d_max, d);
+  }
+  std::vector<float> vertices;
+  const double e0 = glm::dot(view.eye, view.forward);
+  for (double k = std::floor(d_max / step); k * step >= d_min; k -= 1.0)  // back to front
+    append_slice(lo, hi, view.forward, e0 + k * step, view.right, view.up, vertices);
+
+  OffscreenTarget target(view.width, view.height, scene.mode == Mode::kMip ? Precision::kRgba32f : options_.accumulation);
+  target.bind();
+  const bool mip = scene.mode == Mode::kMip;
+  const glm::vec4 clear = mip ? glm::vec4(0.0f) : scene.background;
+  glClearColor(clear.r, clear.g, clear.b, clear.a);
+  glClear(GL_COLOR_BUFFER_BIT | GL_DEPTH_BUFFER_BIT);
+  glDisable(GL_DEPTH_TEST);
+  glEnable(GL_BLEND);
+  if (mip) {
+    glBlendEquation(GL_MAX);
+    glBlendFunc(GL_ONE, GL_ONE);
+  } else {
+    glBlendEquation(GL_FUNC_ADD);
+    glBlendFunc(GL_ONE, GL_ONE_MINUS_SRC_ALPHA);  // "over", back to front, associated colour
+  }
+
+  glUseProgram(program_.id());
+  const GLuint p = program_.id();
+  const glm::mat4 clip_from_world = to_float(view.clip_from_view * view.view_from_world);
+  glUniformMatrix4fv(glGetUniformLocation(p, "u_clip_from_world"), 1, GL_FALSE, &clip_from_world[0][0]);
+  const glm::dvec3 dims(volume.dims());
+  const glm::dvec3 scale = 1.0 / (volume.spacing() * dims);
+  const glm::dvec3 offset = (-volume.origin() / volume.spacing() + 0.5) / dims;
+  glUniform3f(glGetUniformLocation(p, "u_texture_from_world_scale"), float(scale.x), float(scale.y), float(scale.z));
+  glUniform3f(glGetUniformLocation(p, "u_texture_from_world_offset"), float(offset.x), float(offset.y), float(offset.z));
+  glUniform1f(glGetUniformLocation(p, "u_value_scale"), value_scale_);
+  glUniform1f(glGetUniformLocation(p, "u_value_offset"), value_offset_);
+  glUniform1f(glGetUniformLocation(p, "u_tf_size"), static_cast<float>(options_.tf_size));
+  glUniform1f(glGetUniformLocation(p, "u_step_over_reference"), static_cast<float>(step / scene.reference_length));
+  glUniform1i(glGetUniformLocation(p, "u_perspective"), view.projection == Projection::kPerspective);
+  glUniform3f(glGetUniformLocation(p, "u_eye"), float(view.eye.x), float(view.eye.y), float(view.eye.z));
+  glUniform3f(glGetUniformLocation(p, "u_forward"), float(view.forward.x), float(view.forward.y), float(view.forward.z));
+  glUniform1i(glGetUniformLocation(p, "u_mode"), mip ? 1 : 0);
+  glUniform1i(glGetUniformLocation(p, "u_shading"), scene.shading.enabled ? 1 : 0);
+  const glm::vec3 l = scene.shading.light_direction_view;
+  const glm::vec3 light = -glm::normalize(glm::vec3(view.right) * l.x + glm::vec3(view.up) * l.y - glm::vec3(view.forward) * l.z);
+  glUniform3f(glGetUniformLocation(p, "u_light_to_world"), light.x, light.y, light.z);
+  glUniform4f(glGetUniformLocation(p, "u_phong"), scene.shading.ambient, scene.shading.diffuse,
+              scene.shading.specular, scene.shading.shininess);
+  glUniform1i(glGetUniformLocation(p, "u_volume"), 0);
+  glUniform1i(glGetUniformLocation(p, "u_transfer_function"), 1);
+  glUniform1i(glGetUniformLocation(p, "u_gradient"), 2);
+  glActiveTexture(GL_TEXTURE0);
+  glBindTexture(GL_TEXTURE_3D, volume_.id());
+  glActiveTexture(GL_TEXTURE1);
+  glBindTexture(GL_TEXTURE_2D, transfer_function_.id());
+  glActiveTexture(GL_TEXTURE2);
+  glBindTexture(GL_TEXTURE_3D, gradient_.id());
+
+  glBindVertexArray(vertex_array_.id());
+  glBindBuffer(GL_ARRAY_BUFFER, vertices_.id());
+  glBufferData(GL_ARRAY_BUFFER, static_cast<GLsizeiptr>(vertices.size() * sizeof(float)), vertices.data(), GL_STREAM_DRAW);
+  glEnableVertexAttribArray(0);
+  glVertexAttribPointer(0, 3, GL_FLOAT, GL_FALSE, 3 * sizeof(float), nullptr);
+  glDrawArrays(GL_TRIANGLES, 0, static_cast<GLsizei>(vertices.size() / 3));
+  glFinish();
+  check("slice3d: draw " + std::to_string(vertices.size() / 9) + " triangles");
+  const auto drawn = std::chrono::steady_clock::now();
+  Image image = target.read();
+  glDisable(GL_BLEND);
+  glBlendEquation(GL_FUNC_ADD);
+  if (mip) {  // classify the maximum once, exactly as the ray caster does
+    for (auto& px : image.pixels()) {
+      if (px.a <= 0.0f) { px = scene.background; continue; }
+      const glm::vec4 c = scene.transfer_function.evaluate(px.r);
+      const glm::vec4 assoc(glm::vec3(c) * c.a, c.a);
+      px = assoc + (1.0f - assoc.a) * scene.background;
+    }
+  }
+  const auto done = std::chrono::steady_clock::now();
+  stats.phases_ms.emplace_back("slices", std::chrono::duration<double, std::milli>(drawn - start).count());
+  stats.phases_ms.emplace_back("readback", std::chrono::duration<double, std::milli>(done - drawn).count());
+  return image;
+}
+
+void register_methods() {
+  register_method("slice3d",
+                  "View-aligned 3D-texture slicing (OpenGL).\n"
+                  "  step       slice spacing in reference lengths (default 0.5)\n"
+                  "  slices     number of slices across the bounding sphere (overrides step)\n"
+                  "  precision  accumulation: rgba8, rgba16f (default), rgba32f\n"
+                  "  tf_size    transfer-function table entries (default 4096)\n",
+                  [](const MethodOptions& o) { return std::make_unique<Slice3dRenderer>(parse_slice3d_options(o)); });
+}
+
+}  // namespace hvr::gl

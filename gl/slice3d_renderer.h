@@ -1,0 +1,45 @@
+// slice3d: view-aligned 3D-texture slicing (004 §2), back to front, associated colours.
+#pragma once
+
+#include <memory>
+#include <optional>
+
+#include "core/renderer.h"
+#include "gl/context.h"
+#include "gl/framebuffer.h"
+#include "gl/objects.h"
+
+namespace hvr::gl {
+
+struct Slice3dOptions {
+  double step = 0.5;                       // slice spacing in reference lengths
+  int slices = 0;                          // > 0: this many slices across the bounding sphere instead
+  Precision accumulation = Precision::kRgba16f;
+  int tf_size = 4096;                      // transfer-function table entries
+  ContextKind context = ContextKind::kAuto;
+};
+
+Slice3dOptions parse_slice3d_options(const MethodOptions& options);
+
+class Slice3dRenderer final : public Renderer {
+ public:
+  explicit Slice3dRenderer(const Slice3dOptions& options);
+  std::string_view name() const override { return "slice3d"; }
+  void prepare(const Scene& scene) override;   // volume texture; gradient texture only if shaded
+  Image render(const View& view, FrameStats& stats) override;
+
+ private:
+  std::shared_ptr<Context> context_;           // first member: created first, destroyed last
+  Slice3dOptions options_;
+  const Scene* scene_ = nullptr;
+  Program program_;
+  Texture volume_, gradient_, transfer_function_;
+  VertexArray vertex_array_;
+  Buffer vertices_;
+  float value_scale_ = 1.0f, value_offset_ = 0.0f;
+  bool empty_domain_ = false;
+};
+
+void register_methods();
+
+}  // namespace hvr::gl

@@ -1,0 +1,107 @@
+// slice3d against the reference ray caster, and OSMesa against EGL.
+#include <cmath>
+
+#include <gtest/gtest.h>
+
+#include "core/metrics.h"
+#include "gl/context.h"
+#include "gl/errors.h"
+#include "gl/slice3d_renderer.h"
+#include "tests/support/scenes.h"
+
+namespace hvr {
+namespace {
+
+// A context of `kind`, or the reason there is none (the test then skips, saying so).
+std::string context_missing(const std::string& kind) {
+  try {
+    gl::shared_context(gl::parse_context_kind(kind));
+    return "";
+  } catch (const std::exception& e) {
+    return e.what();
+  }
+}
+
+Image render_gl(const Scene& scene, const nlohmann::json& options, const std::string& kind = "auto") {
+  gl::register_methods();
+  MethodOptions mo;
+  mo.json = options;
+  mo.gl = kind;
+  auto r = make_renderer("slice3d", mo);
+  r->prepare(scene);
+  FrameStats stats;
+  return r->render(scene.view(), stats);
+}
+
+// Errors away from the silhouette: pixels whose 3x3 neighbourhood is all covered (alpha > 0) in
+// the reference. Slicing cannot weight a chord's partial first and last segment as the ray caster
+// does, so grazing rays at the domain's edge differ by up to one slice's opacity; HARD-CASES §2.1
+// leaves silhouette pixels out of max-error gates.
+struct Split {
+  double rmse_lsb, interior_max_lsb;
+};
+Split split_error(const Image& a, const Image& ref) {
+  double sum = 0.0, worst = 0.0;
+  for (int y = 0; y < ref.height(); ++y)
+    for (int x = 0; x < ref.width(); ++x) {
+      bool interior = true;
+      for (int dy = -1; dy <= 1; ++dy)
+        for (int dx = -1; dx <= 1; ++dx) {
+          const int xx = std::clamp(x + dx, 0, ref.width() - 1), yy = std::clamp(y + dy, 0, ref.height() - 1);
+          interior = interior && ref.at(xx, yy).a > 0.0f;
+        }
+      for (int c = 0; c < 4; ++c) {
+        const double d = 255.0 * std::abs(a.at(x, y)[c] - ref.at(x, y)[c]);
+        sum += d * d;
+        if (interior) worst = std::max(worst, d);
+      }
+    }
+  return {std::sqrt(sum / (4.0 * ref.width() * ref.height())), worst};
+}
+
+class Slice3dViews : public ::testing::TestWithParam<std::tuple<const char*, double, double>> {};
+
+TEST_P(Slice3dViews, MatchesTheReferenceRayCaster) {
+  if (auto why = context_missing("auto"); !why.empty()) GTEST_SKIP() << why;
+  const auto [mode, azimuth, elevation] = GetParam();
+  nlohmann::json extra = {{"camera", {{"azimuth", azimuth}, {"elevation", elevation}}}};
+  std::string m = mode;
+  if (m == "shaded") extra["shading"] = {{"model", "phong"}};
+  else extra["mode"] = m;
+  const Scene scene = test::phantom_scene("marschner-lobb", 41, 96, extra);
+  const Image reference = test::render(scene, "raycast", {{"step", 0.25}});
+  const Image slices = render_gl(scene, {{"step", 0.25}, {"precision", "rgba32f"}});
+  EXPECT_EQ(slices.non_finite_count(), 0u);
+  const Split e = split_error(slices, reference);
+  // Slices sit on the ray caster's own lattice (t = k * step from the eye plane), so inside the
+  // silhouette the two differ only by llvmpipe's texture filtering (8-bit interpolation weights:
+  // ~1/512 voxel of position, a few LSB where Marschner–Lobb is steepest) and the 4096-entry
+  // transfer-function table (<= 0.2 LSB). Measured: interior max 0.03-10.1 LSB, RMSE <= 1.04 (DVR,
+  // shaded) and <= 6.4 (MIP, whose ray caster also samples the chord's end points on the box
+  // faces, where slices have none). Gates: interior max 12 LSB; RMSE 1.5 (DVR) and 8 (MIP).
+  const std::string where = std::string(mode) + " at " + std::to_string(azimuth) + "/" + std::to_string(elevation);
+  EXPECT_LE(e.interior_max_lsb, 12.0) << where;
+  EXPECT_LE(e.rmse_lsb, m == "mip" ? 8.0 : 1.5) << where;
+  if (azimuth == 0.0 && elevation == 0.0) {
+    // Exact axis view: samples fall on voxel planes, where filtering weights are exact.
+    EXPECT_LE(e.rmse_lsb, 0.05) << where;
+  }
+}
+
+INSTANTIATE_TEST_SUITE_P(Views, Slice3dViews,
+                         ::testing::Combine(::testing::Values("dvr", "mip", "shaded"),
+                                            ::testing::Values(0.0, 30.0, 45.0, 90.0), ::testing::Values(0.0, 20.0)));
+
+// The same scene through OSMesa and EGL: the same driver behind both here, so within 1/255.
+TEST(GlContexts, OsmesaAndEglAgree) {
+  const std::string egl = context_missing("egl"), osmesa = context_missing("osmesa");
+  if (!egl.empty()) GTEST_SKIP() << "egl: " << egl;
+  if (!osmesa.empty()) GTEST_SKIP() << "osmesa: " << osmesa;
+  const Scene scene = test::phantom_scene("marschner-lobb", 41, 64, {{"shading", {{"model", "phong"}}}});
+  const Image a = render_gl(scene, {{"step", 0.5}}, "egl");
+  const Image b = render_gl(scene, {{"step", 0.5}}, "osmesa");
+  EXPECT_LE(compare_images(a, b).max_abs_lsb, 1.0);
+}
+
+}  // namespace
+}  // namespace hvr
