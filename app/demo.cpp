@@ -8,6 +8,7 @@
 #include "app/common.h"
 #include "core/errors.h"
 #include "core/io/volume_io.h"
+#include "gl/errors.h"
 
 namespace hvr::app {
 
@@ -80,7 +81,12 @@ void add_demo_command(CLI::App& app) {
         {"raycast step 0.25 ert 0.998 ess", "raycast",
          {{"step", 0.25}, {"early_termination", 0.998}, {"empty_space_skipping", true}}},
         {"raycast step 0.1", "raycast", {{"step", 0.1}}},
+        {"slice3d step 0.5 rgba8", "slice3d", {{"step", 0.5}, {"precision", "rgba8"}}},
+        {"slice3d step 0.5 rgba16f", "slice3d", {{"step", 0.5}, {"precision", "rgba16f"}}},
+        {"slice3d step 0.25 rgba16f", "slice3d", {{"step", 0.25}, {"precision", "rgba16f"}}},
+        {"slice3d step 0.25 rgba32f", "slice3d", {{"step", 0.25}, {"precision", "rgba32f"}}},
     };
+    std::string skipped;  // methods this machine cannot run (no GL context), said in the README
     std::vector<Image> sheet_images;
     nlohmann::json all = nlohmann::json::object();
     std::string markdown = "# hvr demo\n\nMarschner–Lobb " + std::to_string(args->size) + "^3, " +
@@ -98,8 +104,16 @@ void add_demo_command(CLI::App& app) {
       std::vector<ComparisonRow> rows;
       for (std::size_t i = 0; i < settings.size(); ++i) {
         const auto& s = settings[i];
+        if (s.method == "slice3d" && c.mode == "iso") continue;  // iso-surfaces are gl-iso's
         std::cerr << "demo " << c.file << ": " << s.label << " ...\n";
-        TimedRender r = render_timed(scene, s.method, s.options, args->threads, args->frames, 2);
+        TimedRender r;
+        try {
+          r = render_timed(scene, s.method, s.options, args->threads, args->frames, 2);
+        } catch (const gl::GlError& e) {
+          if (skipped.find(s.method) == std::string::npos) skipped += "- " + s.method + ": " + e.what() + "\n";
+          std::cerr << "demo: skipping " << s.label << ": " << e.what() << "\n";
+          continue;
+        }
         if (r.image.non_finite_count() != 0)
           throw RuntimeError("demo: " + s.label + " produced non-finite pixels");
         ImageError e = compare_images(r.image, ref.image);
@@ -115,6 +129,7 @@ void add_demo_command(CLI::App& app) {
       io::write_text_atomic(dir / (c.file + "_table.csv"), rows_to_csv(rows));
       all[c.file] = rows_to_json(rows);
     }
+    if (!skipped.empty()) markdown += "\n## Skipped on this machine\n\n" + skipped;
     io::write_image(contact_sheet(sheet_images, 2), dir / "sheet.png");
     markdown += "\n`sheet.png`: one row per mode (dvr, mip, iso); left the analytic reference, right raycast step 0.25.\n";
     io::write_text_atomic(dir / "table.json", all.dump(2) + "\n");
