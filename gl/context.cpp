@@ -26,6 +26,8 @@ Context::~Context() {
   if (g_loaded_for == this) g_loaded_for = nullptr;
 }
 
+void forget_loaded_functions() { g_loaded_for = nullptr; }
+
 void Context::make_current() {
   bind();
   if (g_loaded_for != this && get_proc_ != nullptr) {

@@ -45,6 +45,9 @@ std::unique_ptr<Context> create_context(ContextKind kind);
 // renderers can share textures and the driver is initialised once.
 std::shared_ptr<Context> shared_context(ContextKind kind);
 
+// Makes the next make_current() reload the loader's entry points (after something replaced them).
+void forget_loaded_functions();
+
 // Each backend this machine offers, or why it does not (for `hvr info --gl`).
 std::vector<std::string> describe_backends();
 

@@ -90,6 +90,16 @@ TEST(Cli, BadOverrideAndUnknownMethodExitTwo) {
   r = run("info " + (tmp_dir("info") / "nothing.nrrd").string(), "info");
   EXPECT_EQ(r.code, 2);
   EXPECT_THAT(r.err, HasSubstr("nothing.nrrd"));
+  r = run("render --stats --gl vulkan", "glkind");
+  EXPECT_EQ(r.code, 2);
+  EXPECT_THAT(r.err, HasSubstr("--gl"));
+  r = run("render --stats --method slice3d --set mode=iso", "slice3d_iso");
+  if (r.code == 1) {  // a machine without any GL context says so
+    EXPECT_THAT(r.err, HasSubstr("no OpenGL context"));
+  } else {
+    EXPECT_EQ(r.code, 2);
+    EXPECT_THAT(r.err, HasSubstr("mode: slice3d renders dvr and mip"));
+  }
   r = run("frobnicate", "subcommand");
   EXPECT_EQ(r.code, 2);
 }

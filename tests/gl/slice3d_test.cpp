@@ -105,3 +105,24 @@ TEST(GlContexts, OsmesaAndEglAgree) {
 
 }  // namespace
 }  // namespace hvr
+
+namespace hvr {
+namespace {
+
+// A driver that lacks one function gives a GlError naming it, not a crash at first use.
+TEST(GlLoader, NamesTheMissingFunction) {
+  auto lacking = +[](const char* name) -> void* {
+    static int dummy;  // a non-null address; nothing is called through it
+    return std::string(name) == "glTexImage3D" ? nullptr : static_cast<void*>(&dummy);
+  };
+  try {
+    gl::load_functions(lacking, "test driver");
+    FAIL() << "accepted a driver without glTexImage3D";
+  } catch (const gl::GlError& e) {
+    EXPECT_STREQ(e.what(), "test driver: the driver lacks glTexImage3D");
+  }
+  gl::forget_loaded_functions();  // the next make_current loads the real entry points again
+}
+
+}  // namespace
+}  // namespace hvr
