@@ -95,7 +95,7 @@ void Slice3dRenderer::prepare(const Scene& scene) {
   if (d.x > limit || d.y > limit || d.z > limit)
     throw InputError(scene.volume_name + ": " + std::to_string(d.x) + "x" + std::to_string(d.y) + "x" +
                      std::to_string(d.z) + " exceeds the driver's 3D texture limit " + std::to_string(limit) +
-                     " (bricking is not implemented yet)");
+                     " (volumes must fit one texture until bricking lands, issue 3)");
   // Integer data stays in its own type; the shader normalises. Float data is sanitised and
   // normalised on upload (NaN/Inf policy of docs/optical-model.md).
   glPixelStorei(GL_UNPACK_ALIGNMENT, 1);

@@ -126,3 +126,40 @@ TEST(GlLoader, NamesTheMissingFunction) {
 
 }  // namespace
 }  // namespace hvr
+
+namespace hvr {
+namespace {
+
+// Integer volumes stay R8 / R16 on the GPU and are normalised in the shader with the scene's
+// window; perspective views correct opacity for the longer spacing of off-axis rays. Both must
+// still match the ray caster: same tolerances as above (interior max 12 LSB, RMSE 1.5 LSB).
+TEST(Slice3d, IntegerVolumesAndPerspectiveMatchTheReference) {
+  if (auto why = context_missing("auto"); !why.empty()) GTEST_SKIP() << why;
+  const auto ph = phantoms::make_phantom("marschner-lobb", 41);
+  for (ScalarType type : {ScalarType::kUint8, ScalarType::kUint16, ScalarType::kFloat32}) {
+    Volume v(ph.volume.dims(), type, ph.volume.spacing(), ph.volume.origin());
+    const double top = type == ScalarType::kUint8 ? 255.0 : type == ScalarType::kUint16 ? 65535.0 : 1.0;
+    for (std::size_t i = 0; i < v.voxel_count(); ++i) {
+      const double scaled = ph.volume.value(i) * top * 0.8;  // integer types: rounded by set_value
+      v.set_value(i, scaled + (top > 1 ? 7 : 0));
+    }
+    for (Projection projection : {Projection::kOrthographic, Projection::kPerspective}) {
+      Scene scene = test::scene_for(Volume(v), 96, 96);
+      scene.window = ValueWindow{top > 1 ? 7.0 : 0.0, (top > 1 ? 7.0 : 0.0) + 0.8 * top};
+      scene.transfer_function = test::phantom_scene("marschner-lobb", 9, 8).transfer_function;
+      scene.camera.projection = projection;
+      scene.camera.azimuth_deg = 30.0;
+      scene.camera.elevation_deg = 20.0;
+      const Image reference = test::render(scene, "raycast", {{"step", 0.25}});
+      const Image slices = render_gl(scene, {{"step", 0.25}, {"precision", "rgba32f"}});
+      const Split e = split_error(slices, reference);
+      const std::string where = std::string(to_string(type)) + (projection == Projection::kPerspective ? " perspective" : " ortho");
+      EXPECT_LE(e.interior_max_lsb, 12.0) << where;
+      EXPECT_LE(e.rmse_lsb, 1.5) << where;
+      EXPECT_GT(reference.at(48, 48).a, 0.1f) << where << ": the scene must not be empty";
+    }
+  }
+}
+
+}  // namespace
+}  // namespace hvr
