@@ -22,6 +22,7 @@ Slice3dOptions parse_slice3d_options(const MethodOptions& options) {
   o.slices = r.integer("slices", 0, 0, 100000);
   o.accumulation = parse_precision(r.string("precision", "rgba16f"), r.where("precision"));
   o.tf_size = r.integer("tf_size", o.tf_size, 2, 65536);
+  o.max_texture_size = r.integer("max_texture_size", 0, 2, 65536);
   r.finish();
   o.context = parse_context_kind(options.gl, "--gl");
   return o;
@@ -91,41 +92,76 @@ void Slice3dRenderer::prepare(const Scene& scene) {
     throw InputError(scene.file + ": mode: slice3d renders dvr and mip (iso-surfaces are gl-iso's)");
   if (empty_domain_) return;
   const glm::ivec3 d = volume.dims();
-  const int limit = context_->info().max_3d_texture_size;
-  if (d.x > limit || d.y > limit || d.z > limit)
+  const int driver_limit = context_->info().max_3d_texture_size;
+  const int limit = options_.max_texture_size > 0 ? std::min(options_.max_texture_size, driver_limit) : driver_limit;
+  // Bricks of at most `limit` voxels per axis, `limit - 1` cells each, sharing boundary planes.
+  const int cells_per_brick = limit - 1;
+  brick_counts_ = (d - 1 + cells_per_brick - 1) / cells_per_brick;
+  const std::size_t brick_total = static_cast<std::size_t>(brick_counts_.x) * brick_counts_.y * brick_counts_.z;
+  if (brick_total > 4096)
     throw InputError(scene.volume_name + ": " + std::to_string(d.x) + "x" + std::to_string(d.y) + "x" +
-                     std::to_string(d.z) + " exceeds the driver's 3D texture limit " + std::to_string(limit) +
-                     " (volumes must fit one texture until bricking lands, issue 3)");
+                     std::to_string(d.z) + " needs " + std::to_string(brick_total) + " bricks of " +
+                     std::to_string(limit) + "^3, more than the 4096 allowed");
   // Integer data stays in its own type; the shader normalises. Float data is sanitised and
   // normalised on upload (NaN/Inf policy of docs/optical-model.md).
-  glPixelStorei(GL_UNPACK_ALIGNMENT, 1);
-  glActiveTexture(GL_TEXTURE0);
-  glBindTexture(GL_TEXTURE_3D, volume_.id());
   const double lo = scene.window.lo, width = scene.window.hi - scene.window.lo;
+  const bool floats = volume.type() == ScalarType::kFloat32;
   std::vector<float> normalised;
-  if (volume.type() == ScalarType::kFloat32) {
-    normalised = normalised_samples(volume, scene.window);
-    glTexImage3D(GL_TEXTURE_3D, 0, GL_R32F, d.x, d.y, d.z, 0, GL_RED, GL_FLOAT, normalised.data());
+  if (floats || scene.shading.enabled) normalised = normalised_samples(volume, scene.window);
+  std::vector<glm::vec3> gradients;
+  if (scene.shading.enabled) gradients = central_difference_gradients(normalised, d, volume.spacing());
+  if (floats) {
     value_scale_ = 1.0f;
     value_offset_ = 0.0f;
   } else {
-    const bool bytes = volume.type() == ScalarType::kUint8;
-    const double type_max = bytes ? 255.0 : 65535.0;
-    glTexImage3D(GL_TEXTURE_3D, 0, bytes ? GL_R8 : GL_R16, d.x, d.y, d.z, 0, GL_RED,
-                 bytes ? GL_UNSIGNED_BYTE : GL_UNSIGNED_SHORT, volume.data());
+    const double type_max = volume.type() == ScalarType::kUint8 ? 255.0 : 65535.0;
     value_scale_ = width > 0 ? static_cast<float>(type_max / width) : 0.0f;
     value_offset_ = width > 0 ? static_cast<float>(-lo / width) : 0.0f;
   }
-  set_texture_parameters(GL_TEXTURE_3D, GL_LINEAR);
-  check("slice3d: upload volume " + std::to_string(d.x) + "x" + std::to_string(d.y) + "x" + std::to_string(d.z));
-  if (scene.shading.enabled) {  // the gradient texture exists only when something is shaded
-    if (normalised.empty()) normalised = normalised_samples(volume, scene.window);
-    const auto g = central_difference_gradients(normalised, d, volume.spacing());
-    glBindTexture(GL_TEXTURE_3D, gradient_.id());
-    glTexImage3D(GL_TEXTURE_3D, 0, GL_RGB32F, d.x, d.y, d.z, 0, GL_RGB, GL_FLOAT, g.data());
-    set_texture_parameters(GL_TEXTURE_3D, GL_LINEAR);
-    check("slice3d: upload gradients");
-  }
+  glPixelStorei(GL_UNPACK_ALIGNMENT, 1);
+  glActiveTexture(GL_TEXTURE0);
+  bricks_.clear();
+  bricks_.reserve(brick_total);
+  for (int bz = 0; bz < brick_counts_.z; ++bz)
+    for (int by = 0; by < brick_counts_.y; ++by)
+      for (int bx = 0; bx < brick_counts_.x; ++bx) {
+        Brick brick;
+        brick.lo = glm::ivec3(bx, by, bz) * cells_per_brick;
+        brick.hi = glm::min(brick.lo + cells_per_brick, d - 1);
+        const glm::ivec3 n = brick.hi - brick.lo + 1;
+        // Copies one brick's voxels (x fastest) out of a whole-volume array.
+        auto extract = [&](const auto* all) {
+          using T = std::remove_const_t<std::remove_pointer_t<decltype(all)>>;
+          std::vector<T> out(static_cast<std::size_t>(n.x) * n.y * n.z);
+          std::size_t i = 0;
+          for (int k = brick.lo.z; k <= brick.hi.z; ++k)
+            for (int j = brick.lo.y; j <= brick.hi.y; ++j)
+              for (int x = brick.lo.x; x <= brick.hi.x; ++x) out[i++] = all[volume.index(x, j, k)];
+          return out;
+        };
+        const std::string what = "slice3d: upload brick " + std::to_string(bricks_.size() + 1) + "/" + std::to_string(brick_total);
+        glBindTexture(GL_TEXTURE_3D, brick.volume.id());
+        if (floats) {
+          const auto data = extract(normalised.data());
+          glTexImage3D(GL_TEXTURE_3D, 0, GL_R32F, n.x, n.y, n.z, 0, GL_RED, GL_FLOAT, data.data());
+        } else if (volume.type() == ScalarType::kUint8) {
+          const auto data = extract(volume.values<std::uint8_t>().data());
+          glTexImage3D(GL_TEXTURE_3D, 0, GL_R8, n.x, n.y, n.z, 0, GL_RED, GL_UNSIGNED_BYTE, data.data());
+        } else {
+          const auto data = extract(volume.values<std::uint16_t>().data());
+          glTexImage3D(GL_TEXTURE_3D, 0, GL_R16, n.x, n.y, n.z, 0, GL_RED, GL_UNSIGNED_SHORT, data.data());
+        }
+        set_texture_parameters(GL_TEXTURE_3D, GL_LINEAR);
+        check(what);
+        if (scene.shading.enabled) {  // the gradient texture exists only when something is shaded
+          const auto g = extract(gradients.data());
+          glBindTexture(GL_TEXTURE_3D, brick.gradient.id());
+          glTexImage3D(GL_TEXTURE_3D, 0, GL_RGB32F, n.x, n.y, n.z, 0, GL_RGB, GL_FLOAT, g.data());
+          set_texture_parameters(GL_TEXTURE_3D, GL_LINEAR);
+          check(what + " gradients");
+        }
+        bricks_.push_back(std::move(brick));
+      }
   const auto lut = scene.transfer_function.lut(options_.tf_size);
   glBindTexture(GL_TEXTURE_2D, transfer_function_.id());
   glTexImage2D(GL_TEXTURE_2D, 0, GL_RGBA32F, options_.tf_size, 1, 0, GL_RGBA, GL_FLOAT, lut.data());
@@ -152,11 +188,6 @@ Image Slice3dRenderer::render(const View& view, FrameStats& stats) {
     d_min = std::min(d_min, d);
     d_max = std::max(d_max, d);
   }
-  std::vector<float> vertices;
-  const double e0 = glm::dot(view.eye, view.forward);
-  for (double k = std::floor(d_max / step); k * step >= d_min; k -= 1.0)  // back to front
-    append_slice(lo, hi, view.forward, e0 + k * step, view.right, view.up, vertices);
-
   OffscreenTarget target(view.width, view.height, scene.mode == Mode::kMip ? Precision::kRgba32f : options_.accumulation);
   target.bind();
   const bool mip = scene.mode == Mode::kMip;
@@ -177,11 +208,6 @@ Image Slice3dRenderer::render(const View& view, FrameStats& stats) {
   const GLuint p = program_.id();
   const glm::mat4 clip_from_world = to_float(view.clip_from_view * view.view_from_world);
   glUniformMatrix4fv(glGetUniformLocation(p, "u_clip_from_world"), 1, GL_FALSE, &clip_from_world[0][0]);
-  const glm::dvec3 dims(volume.dims());
-  const glm::dvec3 scale = 1.0 / (volume.spacing() * dims);
-  const glm::dvec3 offset = (-volume.origin() / volume.spacing() + 0.5) / dims;
-  glUniform3f(glGetUniformLocation(p, "u_texture_from_world_scale"), float(scale.x), float(scale.y), float(scale.z));
-  glUniform3f(glGetUniformLocation(p, "u_texture_from_world_offset"), float(offset.x), float(offset.y), float(offset.z));
   glUniform1f(glGetUniformLocation(p, "u_value_scale"), value_scale_);
   glUniform1f(glGetUniformLocation(p, "u_value_offset"), value_offset_);
   glUniform1f(glGetUniformLocation(p, "u_tf_size"), static_cast<float>(options_.tf_size));
@@ -199,21 +225,70 @@ Image Slice3dRenderer::render(const View& view, FrameStats& stats) {
   glUniform1i(glGetUniformLocation(p, "u_volume"), 0);
   glUniform1i(glGetUniformLocation(p, "u_transfer_function"), 1);
   glUniform1i(glGetUniformLocation(p, "u_gradient"), 2);
-  glActiveTexture(GL_TEXTURE0);
-  glBindTexture(GL_TEXTURE_3D, volume_.id());
   glActiveTexture(GL_TEXTURE1);
   glBindTexture(GL_TEXTURE_2D, transfer_function_.id());
-  glActiveTexture(GL_TEXTURE2);
-  glBindTexture(GL_TEXTURE_3D, gradient_.id());
-
   glBindVertexArray(vertex_array_.id());
   glBindBuffer(GL_ARRAY_BUFFER, vertices_.id());
-  glBufferData(GL_ARRAY_BUFFER, static_cast<GLsizeiptr>(vertices.size() * sizeof(float)), vertices.data(), GL_STREAM_DRAW);
   glEnableVertexAttribArray(0);
   glVertexAttribPointer(0, 3, GL_FLOAT, GL_FALSE, 3 * sizeof(float), nullptr);
-  glDrawArrays(GL_TRIANGLES, 0, static_cast<GLsizei>(vertices.size() / 3));
+
+  // Bricks in visibility order, back to front: along each axis from the far side toward the eye
+  // (perspective: from both ends toward the brick holding the eye), valid for a grid of boxes.
+  auto order = [&](int axis) {
+    std::vector<int> idx;
+    const int n = brick_counts_[axis];
+    if (view.projection == Projection::kOrthographic) {
+      for (int i = 0; i < n; ++i) idx.push_back(view.forward[axis] > 0 ? n - 1 - i : i);
+    } else {
+      const double e = (view.eye[axis] - volume.origin()[axis]) / volume.spacing()[axis];  // index space
+      std::vector<std::pair<double, int>> by_distance;
+      const int cells = bricks_.front().hi[axis] - bricks_.front().lo[axis];  // per brick
+      for (int i = 0; i < n; ++i) {
+        const double c = 0.5 * (i * cells + std::min((i + 1) * cells, volume.dims()[axis] - 1));
+        by_distance.push_back({-std::abs(c - e), i});  // farthest first
+      }
+      std::sort(by_distance.begin(), by_distance.end());
+      for (const auto& [dist, i] : by_distance) idx.push_back(i);
+    }
+    return idx;
+  };
+  const auto ox = order(0), oy = order(1), oz = order(2);
+  const double e0 = glm::dot(view.eye, view.forward);
+  std::size_t triangles = 0;
+  std::vector<float> vertices;
+  for (int bz : oz)
+    for (int by : oy)
+      for (int bx : ox) {
+        const Brick& brick = bricks_[(static_cast<std::size_t>(bz) * brick_counts_.y + by) * brick_counts_.x + bx];
+        const glm::dvec3 blo = volume.origin() + glm::dvec3(brick.lo) * volume.spacing();
+        const glm::dvec3 bhi = volume.origin() + glm::dvec3(brick.hi) * volume.spacing();
+        double b_min = 1e300, b_max = -1e300;
+        for (int c = 0; c < 8; ++c) {
+          const glm::dvec3 q((c & 1) ? bhi.x : blo.x, (c & 2) ? bhi.y : blo.y, (c & 4) ? bhi.z : blo.z);
+          const double dq = glm::dot(q - view.eye, view.forward);
+          b_min = std::min(b_min, dq);
+          b_max = std::max(b_max, dq);
+        }
+        vertices.clear();
+        for (double k = std::floor(b_max / step); k * step >= b_min; k -= 1.0)  // back to front
+          append_slice(blo, bhi, view.forward, e0 + k * step, view.right, view.up, vertices);
+        if (vertices.empty()) continue;
+        // World -> this brick's texture coordinates: voxel centres on texel centres.
+        const glm::dvec3 n(brick.hi - brick.lo + 1);
+        const glm::dvec3 scale = 1.0 / (volume.spacing() * n);
+        const glm::dvec3 offset = (-(blo) / volume.spacing() + 0.5) / n;
+        glUniform3f(glGetUniformLocation(p, "u_texture_from_world_scale"), float(scale.x), float(scale.y), float(scale.z));
+        glUniform3f(glGetUniformLocation(p, "u_texture_from_world_offset"), float(offset.x), float(offset.y), float(offset.z));
+        glActiveTexture(GL_TEXTURE0);
+        glBindTexture(GL_TEXTURE_3D, brick.volume.id());
+        glActiveTexture(GL_TEXTURE2);
+        glBindTexture(GL_TEXTURE_3D, brick.gradient.id());
+        glBufferData(GL_ARRAY_BUFFER, static_cast<GLsizeiptr>(vertices.size() * sizeof(float)), vertices.data(), GL_STREAM_DRAW);
+        glDrawArrays(GL_TRIANGLES, 0, static_cast<GLsizei>(vertices.size() / 3));
+        triangles += vertices.size() / 9;
+      }
   glFinish();
-  check("slice3d: draw " + std::to_string(vertices.size() / 9) + " triangles");
+  check("slice3d: draw " + std::to_string(triangles) + " triangles in " + std::to_string(bricks_.size()) + " bricks");
   const auto drawn = std::chrono::steady_clock::now();
   Image image = target.read();
   glDisable(GL_BLEND);
@@ -238,7 +313,8 @@ void register_methods() {
                   "  step       slice spacing in reference lengths (default 0.5)\n"
                   "  slices     number of slices across the bounding sphere (overrides step)\n"
                   "  precision  accumulation: rgba8, rgba16f (default), rgba32f\n"
-                  "  tf_size    transfer-function table entries (default 4096)\n",
+                  "  tf_size    transfer-function table entries (default 4096)\n"
+                  "  max_texture_size  brick the volume above this many voxels per axis (default: the driver's limit)\n",
                   [](const MethodOptions& o) { return std::make_unique<Slice3dRenderer>(parse_slice3d_options(o)); });
 }
 

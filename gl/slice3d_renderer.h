@@ -16,6 +16,7 @@ struct Slice3dOptions {
   int slices = 0;                          // > 0: this many slices across the bounding sphere instead
   Precision accumulation = Precision::kRgba16f;
   int tf_size = 4096;                      // transfer-function table entries
+  int max_texture_size = 0;                // > 0: brick volumes larger than this per axis
   ContextKind context = ContextKind::kAuto;
 };
 
@@ -32,8 +33,17 @@ class Slice3dRenderer final : public Renderer {
   std::shared_ptr<Context> context_;           // first member: created first, destroyed last
   Slice3dOptions options_;
   const Scene* scene_ = nullptr;
+  // A block of voxels [lo, hi] (inclusive) in its own texture. Neighbours share their boundary
+  // voxel plane (one voxel of overlap), so trilinear interpolation never needs a neighbour's data;
+  // gradients come from the whole volume, so they need no more overlap than that.
+  struct Brick {
+    glm::ivec3 lo, hi;
+    Texture volume, gradient;
+  };
   Program program_;
-  Texture volume_, gradient_, transfer_function_;
+  std::vector<Brick> bricks_;
+  glm::ivec3 brick_counts_{1};
+  Texture transfer_function_;
   VertexArray vertex_array_;
   Buffer vertices_;
   float value_scale_ = 1.0f, value_offset_ = 0.0f;

@@ -16,7 +16,10 @@ DEBIAN_PYTHON = "/usr/bin/python3"
 
 def _ensure_vtk():
     """Import vtk + numpy; if they are missing under this interpreter, re-exec under the Debian
-    python (which is where python3-vtk9 installs), else explain what to do and exit."""
+    python (which is where python3-vtk9 installs), else explain what to do and exit.
+
+    Re-executes the script that was started (sys.argv[0]), so a peer script that imports this
+    module (vtk_gpu_peer.py) is the one run again."""
     try:
         import numpy  # noqa: F401
         import vtk  # noqa: F401
@@ -27,13 +30,14 @@ def _ensure_vtk():
     if (os.path.exists(DEBIAN_PYTHON) and os.path.realpath(DEBIAN_PYTHON) != here
             and not os.environ.get("HVR_PEER_REEXEC")):
         os.environ["HVR_PEER_REEXEC"] = "1"
-        os.execv(DEBIAN_PYTHON, [DEBIAN_PYTHON, os.path.abspath(__file__)] + sys.argv[1:])
+        os.execv(DEBIAN_PYTHON, [DEBIAN_PYTHON, os.path.abspath(sys.argv[0] or __file__)] + sys.argv[1:])
+    script = os.path.basename(sys.argv[0] or __file__)
     sys.stderr.write(
-        "vtk_raycast_peer: cannot import VTK/numpy (%s) under %s.\n"
+        "%s: cannot import VTK/numpy (%s) under %s.\n"
         "  This benchmark needs the Debian packages python3-vtk9, python3-numpy, xvfb and xauth.\n"
         "  Run it as `./dev.sh peers [args]` (installs them and runs under xvfb-run), or install\n"
-        "  them yourself and run: xvfb-run -a /usr/bin/python3 bench/peers/vtk_raycast_peer.py\n"
-        % (err, sys.executable))
+        "  them yourself and run: xvfb-run -a /usr/bin/python3 bench/peers/%s\n"
+        % (os.path.splitext(script)[0], err, sys.executable, script))
     sys.exit(2)
 
 
@@ -179,8 +183,9 @@ def errors(img, ref):
 # hvr
 
 
-def run_hvr(hvr, sets, out, frames, threads):
-    cmd = [hvr, "render"] + (["-o", out] if out else []) + ["--stats", "--threads", str(threads), "--frames", str(frames)]
+def run_hvr(hvr, sets, out, frames, threads, global_args=()):
+    """`hvr [global_args] render ... --stats` -> its stats JSON (plus process_wall_ms, command)."""
+    cmd = [hvr] + list(global_args) + ["render"] + (["-o", out] if out else []) + ["--stats", "--threads", str(threads), "--frames", str(frames)]
     for s in sets:
         cmd += ["--set", s]
     t0 = time.perf_counter()
@@ -225,18 +230,9 @@ class VtkPeer:
         prop.ShadeOff()
         prop.IndependentComponentsOn()
 
-        m = vtk.vtkFixedPointVolumeRayCastMapper()
+        m = self.make_mapper(step_world)
         m.SetInputData(data)
         m.SetBlendModeToComposite()
-        m.SetAutoAdjustSampleDistances(0)
-        if hasattr(m, "SetLockSampleDistanceToInputSpacing"):
-            m.SetLockSampleDistanceToInputSpacing(0)
-        m.SetSampleDistance(step_world)
-        m.SetInteractiveSampleDistance(step_world)
-        m.SetImageSampleDistance(1.0)
-        m.SetMinimumImageSampleDistance(1.0)
-        m.SetMaximumImageSampleDistance(1.0)
-        m.IntermixIntersectingGeometryOff()
         self.mapper = m
 
         vol = vtk.vtkVolume()
@@ -266,6 +262,20 @@ class VtkPeer:
         win.SetMultiSamples(0)
         win.AddRenderer(ren)
         self.window = win
+
+    def make_mapper(self, step_world):
+        """The volume mapper and its sampling settings (vtk_gpu_peer.py overrides this)."""
+        m = vtk.vtkFixedPointVolumeRayCastMapper()
+        m.SetAutoAdjustSampleDistances(0)
+        if hasattr(m, "SetLockSampleDistanceToInputSpacing"):
+            m.SetLockSampleDistanceToInputSpacing(0)
+        m.SetSampleDistance(step_world)
+        m.SetInteractiveSampleDistance(step_world)
+        m.SetImageSampleDistance(1.0)
+        m.SetMinimumImageSampleDistance(1.0)
+        m.SetMaximumImageSampleDistance(1.0)
+        m.IntermixIntersectingGeometryOff()
+        return m
 
     def render_timed(self, frames, warmups=2):
         times = []
