@@ -85,6 +85,8 @@ void add_demo_command(CLI::App& app) {
         {"slice3d step 0.5 rgba16f", "slice3d", {{"step", 0.5}, {"precision", "rgba16f"}}},
         {"slice3d step 0.25 rgba16f", "slice3d", {{"step", 0.25}, {"precision", "rgba16f"}}},
         {"slice3d step 0.25 rgba32f", "slice3d", {{"step", 0.25}, {"precision", "rgba32f"}}},
+        {"slice2d step 0.25 plain", "slice2d", {{"step", 0.25}, {"interpolate", false}}},
+        {"slice2d step 0.25 interpolated", "slice2d", {{"step", 0.25}}},
     };
     std::string skipped;  // methods this machine cannot run (no GL context), said in the README
     std::vector<Image> sheet_images;
@@ -104,7 +106,7 @@ void add_demo_command(CLI::App& app) {
       std::vector<ComparisonRow> rows;
       for (std::size_t i = 0; i < settings.size(); ++i) {
         const auto& s = settings[i];
-        if (s.method == "slice3d" && c.mode == "iso") continue;  // iso-surfaces are gl-iso's
+        if (s.method.starts_with("slice") && c.mode == "iso") continue;  // iso-surfaces are gl-iso's
         std::cerr << "demo " << c.file << ": " << s.label << " ...\n";
         TimedRender r;
         try {

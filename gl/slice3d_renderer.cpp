@@ -10,8 +10,10 @@
 
 #include "core/errors.h"
 #include "core/json_reader.h"
+#include "gl/compositing.h"
 #include "gl/errors.h"
 #include "gl/shaders.h"
+#include "gl/slice2d_renderer.h"
 
 namespace hvr::gl {
 
@@ -34,14 +36,6 @@ Slice3dRenderer::Slice3dRenderer(const Slice3dOptions& options)
 }
 
 namespace {
-
-void set_texture_parameters(GLenum target, GLint filter) {
-  glTexParameteri(target, GL_TEXTURE_MIN_FILTER, filter);
-  glTexParameteri(target, GL_TEXTURE_MAG_FILTER, filter);
-  glTexParameteri(target, GL_TEXTURE_WRAP_S, GL_CLAMP_TO_EDGE);
-  glTexParameteri(target, GL_TEXTURE_WRAP_T, GL_CLAMP_TO_EDGE);
-  glTexParameteri(target, GL_TEXTURE_WRAP_R, GL_CLAMP_TO_EDGE);
-}
 
 // The polygon where the plane dot(x, n) = c cuts the box [lo, hi], as a triangle fan appended to
 // `out` (nothing when the plane misses the box or only touches it).
@@ -79,8 +73,6 @@ void append_slice(const glm::dvec3& lo, const glm::dvec3& hi, const glm::dvec3& 
       out.insert(out.end(), {static_cast<float>(p.x), static_cast<float>(p.y), static_cast<float>(p.z)});
 }
 
-glm::mat4 to_float(const glm::dmat4& m) { return glm::mat4(m); }
-
 }  // namespace
 
 void Slice3dRenderer::prepare(const Scene& scene) {
@@ -104,20 +96,14 @@ void Slice3dRenderer::prepare(const Scene& scene) {
                      std::to_string(limit) + "^3, more than the 4096 allowed");
   // Integer data stays in its own type; the shader normalises. Float data is sanitised and
   // normalised on upload (NaN/Inf policy of docs/optical-model.md).
-  const double lo = scene.window.lo, width = scene.window.hi - scene.window.lo;
   const bool floats = volume.type() == ScalarType::kFloat32;
   std::vector<float> normalised;
   if (floats || scene.shading.enabled) normalised = normalised_samples(volume, scene.window);
   std::vector<glm::vec3> gradients;
   if (scene.shading.enabled) gradients = central_difference_gradients(normalised, d, volume.spacing());
-  if (floats) {
-    value_scale_ = 1.0f;
-    value_offset_ = 0.0f;
-  } else {
-    const double type_max = volume.type() == ScalarType::kUint8 ? 255.0 : 65535.0;
-    value_scale_ = width > 0 ? static_cast<float>(type_max / width) : 0.0f;
-    value_offset_ = width > 0 ? static_cast<float>(-lo / width) : 0.0f;
-  }
+  const ValueMapping mapping = value_mapping(volume, scene.window);
+  value_scale_ = mapping.scale;
+  value_offset_ = mapping.offset;
   glPixelStorei(GL_UNPACK_ALIGNMENT, 1);
   glActiveTexture(GL_TEXTURE0);
   bricks_.clear();
@@ -162,11 +148,7 @@ void Slice3dRenderer::prepare(const Scene& scene) {
         }
         bricks_.push_back(std::move(brick));
       }
-  const auto lut = scene.transfer_function.lut(options_.tf_size);
-  glBindTexture(GL_TEXTURE_2D, transfer_function_.id());
-  glTexImage2D(GL_TEXTURE_2D, 0, GL_RGBA32F, options_.tf_size, 1, 0, GL_RGBA, GL_FLOAT, lut.data());
-  set_texture_parameters(GL_TEXTURE_2D, GL_LINEAR);
-  check("slice3d: upload transfer function");
+  upload_transfer_function(transfer_function_, scene.transfer_function, options_.tf_size);
 }
 
 Image Slice3dRenderer::render(const View& view, FrameStats& stats) {
@@ -191,37 +173,12 @@ Image Slice3dRenderer::render(const View& view, FrameStats& stats) {
   OffscreenTarget target(view.width, view.height, scene.mode == Mode::kMip ? Precision::kRgba32f : options_.accumulation);
   target.bind();
   const bool mip = scene.mode == Mode::kMip;
-  const glm::vec4 clear = mip ? glm::vec4(0.0f) : scene.background;
-  glClearColor(clear.r, clear.g, clear.b, clear.a);
-  glClear(GL_COLOR_BUFFER_BIT | GL_DEPTH_BUFFER_BIT);
-  glDisable(GL_DEPTH_TEST);
-  glEnable(GL_BLEND);
-  if (mip) {
-    glBlendEquation(GL_MAX);
-    glBlendFunc(GL_ONE, GL_ONE);
-  } else {
-    glBlendEquation(GL_FUNC_ADD);
-    glBlendFunc(GL_ONE, GL_ONE_MINUS_SRC_ALPHA);  // "over", back to front, associated colour
-  }
+  begin_compositing(mip, scene.background);
 
   glUseProgram(program_.id());
   const GLuint p = program_.id();
-  const glm::mat4 clip_from_world = to_float(view.clip_from_view * view.view_from_world);
-  glUniformMatrix4fv(glGetUniformLocation(p, "u_clip_from_world"), 1, GL_FALSE, &clip_from_world[0][0]);
-  glUniform1f(glGetUniformLocation(p, "u_value_scale"), value_scale_);
-  glUniform1f(glGetUniformLocation(p, "u_value_offset"), value_offset_);
-  glUniform1f(glGetUniformLocation(p, "u_tf_size"), static_cast<float>(options_.tf_size));
+  set_common_uniforms(p, view, scene, ValueMapping{value_scale_, value_offset_}, options_.tf_size);
   glUniform1f(glGetUniformLocation(p, "u_step_over_reference"), static_cast<float>(step / scene.reference_length));
-  glUniform1i(glGetUniformLocation(p, "u_perspective"), view.projection == Projection::kPerspective);
-  glUniform3f(glGetUniformLocation(p, "u_eye"), float(view.eye.x), float(view.eye.y), float(view.eye.z));
-  glUniform3f(glGetUniformLocation(p, "u_forward"), float(view.forward.x), float(view.forward.y), float(view.forward.z));
-  glUniform1i(glGetUniformLocation(p, "u_mode"), mip ? 1 : 0);
-  glUniform1i(glGetUniformLocation(p, "u_shading"), scene.shading.enabled ? 1 : 0);
-  const glm::vec3 l = scene.shading.light_direction_view;
-  const glm::vec3 light = -glm::normalize(glm::vec3(view.right) * l.x + glm::vec3(view.up) * l.y - glm::vec3(view.forward) * l.z);
-  glUniform3f(glGetUniformLocation(p, "u_light_to_world"), light.x, light.y, light.z);
-  glUniform4f(glGetUniformLocation(p, "u_phong"), scene.shading.ambient, scene.shading.diffuse,
-              scene.shading.specular, scene.shading.shininess);
   glUniform1i(glGetUniformLocation(p, "u_volume"), 0);
   glUniform1i(glGetUniformLocation(p, "u_transfer_function"), 1);
   glUniform1i(glGetUniformLocation(p, "u_gradient"), 2);
@@ -291,16 +248,8 @@ Image Slice3dRenderer::render(const View& view, FrameStats& stats) {
   check("slice3d: draw " + std::to_string(triangles) + " triangles in " + std::to_string(bricks_.size()) + " bricks");
   const auto drawn = std::chrono::steady_clock::now();
   Image image = target.read();
-  glDisable(GL_BLEND);
-  glBlendEquation(GL_FUNC_ADD);
-  if (mip) {  // classify the maximum once, exactly as the ray caster does
-    for (auto& px : image.pixels()) {
-      if (px.a <= 0.0f) { px = scene.background; continue; }
-      const glm::vec4 c = scene.transfer_function.evaluate(px.r);
-      const glm::vec4 assoc(glm::vec3(c) * c.a, c.a);
-      px = assoc + (1.0f - assoc.a) * scene.background;
-    }
-  }
+  end_compositing();
+  if (mip) classify_mip(image, scene);
   const auto done = std::chrono::steady_clock::now();
   stats.phases_ms.emplace_back("slices", std::chrono::duration<double, std::milli>(drawn - start).count());
   stats.phases_ms.emplace_back("readback", std::chrono::duration<double, std::milli>(done - drawn).count());
@@ -308,6 +257,7 @@ Image Slice3dRenderer::render(const View& view, FrameStats& stats) {
 }
 
 void register_methods() {
+  register_methods_2d();
   register_method("slice3d",
                   "View-aligned 3D-texture slicing (OpenGL).\n"
                   "  step       slice spacing in reference lengths (default 0.5)\n"

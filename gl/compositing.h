@@ -1,0 +1,42 @@
+// What the slicing methods share: blending set-up for "over" and MIP, the light in world space,
+// uploading a voxel block as a texture, and classifying a read-back MIP image.
+#pragma once
+
+#include <glm/glm.hpp>
+
+#include "core/camera.h"
+#include "core/image.h"
+#include "core/scene.h"
+#include "gl/objects.h"
+
+namespace hvr::gl {
+
+// Clears the bound target and sets blending: MIP -> GL_MAX of the scalar from a cleared 0;
+// otherwise back-to-front "over" on associated colour from the scene's background.
+void begin_compositing(bool mip, const glm::vec4& background);
+void end_compositing();
+
+// The unit direction toward the light, world space, for a light fixed in view space.
+glm::vec3 light_to_world(const View& view, const Shading& shading);
+
+// Read-back MIP (r = max scalar, a = coverage) classified once as the ray caster does it.
+void classify_mip(Image& image, const Scene& scene);
+
+// Scalar normalisation in the shader: s = texel * scale + offset (integer textures hold raw
+// values as unsigned-normalised; float textures hold s already).
+struct ValueMapping {
+  float scale = 1.0f, offset = 0.0f;
+};
+ValueMapping value_mapping(const Volume& volume, const ValueWindow& window);
+
+// Linear or nearest filtering, clamp to edge on every axis.
+void set_texture_parameters(GLenum target, GLint filter);
+
+// The transfer function as a size x 1 RGBA32F table, linearly filtered.
+void upload_transfer_function(const Texture& texture, const TransferFunction& tf, int size);
+
+// The uniforms every slicing shader shares: matrices, eye, mode, shading, value mapping, table size.
+void set_common_uniforms(GLuint program, const View& view, const Scene& scene, const ValueMapping& mapping,
+                         int tf_size);
+
+}  // namespace hvr::gl

@@ -1,0 +1,60 @@
+#version 330 core
+// One fragment of an axis-aligned slice of one of the three 2D-texture stacks (003 §2). Between two
+// stored slices the value is interpolated from both neighbours (the multi-texture trick), so
+// intermediate slices keep the sampling distance along the rays constant for every view.
+in vec3 v_world;
+uniform sampler2DArray u_stack;          // layers along u_axis
+uniform sampler2DArray u_gradient_stack;
+uniform sampler2D u_transfer_function;
+uniform vec3 u_index_from_world_scale;   // index-space position = world * scale + offset
+uniform vec3 u_index_from_world_offset;
+uniform vec3 u_dims;
+uniform int u_axis;
+uniform float u_value_scale;
+uniform float u_value_offset;
+uniform float u_tf_size;
+uniform float u_spacing_over_reference;  // plane spacing along u_axis / reference length
+uniform int u_perspective;
+uniform vec3 u_eye;
+uniform vec3 u_forward;
+uniform int u_mode;                      // 0 dvr, 1 mip
+uniform int u_shading;
+uniform vec3 u_light_to_world;
+uniform vec4 u_phong;
+out vec4 o_color;
+
+vec4 stack_sample(sampler2DArray stack, vec3 p) {
+  vec2 uv = u_axis == 0 ? p.yz : (u_axis == 1 ? p.xz : p.xy);
+  vec2 size = u_axis == 0 ? u_dims.yz : (u_axis == 1 ? u_dims.xz : u_dims.xy);
+  float layers = u_dims[u_axis];
+  float layer = clamp(p[u_axis], 0.0, layers - 1.0);
+  float l0 = min(floor(layer), layers - 2.0);
+  vec2 tc = (uv + 0.5) / size;
+  return mix(texture(stack, vec3(tc, l0)), texture(stack, vec3(tc, l0 + 1.0)), layer - l0);
+}
+
+void main() {
+  vec3 p = v_world * u_index_from_world_scale + u_index_from_world_offset;
+  float s = clamp(stack_sample(u_stack, p).r * u_value_scale + u_value_offset, 0.0, 1.0);
+  if (u_mode == 1) {
+    o_color = vec4(s, 0.0, 0.0, 1.0);
+    return;
+  }
+  vec4 c = texture(u_transfer_function, vec2((s * (u_tf_size - 1.0) + 0.5) / u_tf_size, 0.5));
+  if (c.a <= 0.0) discard;
+  vec3 to_viewer = u_perspective == 1 ? normalize(u_eye - v_world) : -u_forward;
+  // Planes perpendicular to u_axis, u_spacing apart: a ray crosses them spacing / |cos| apart.
+  float k = u_spacing_over_reference / max(abs(to_viewer[u_axis]), 1e-6);
+  if (u_shading == 1) {
+    vec3 g = stack_sample(u_gradient_stack, p).xyz;
+    float len = length(g);
+    vec3 n = len > 1e-12 ? g / len : to_viewer;
+    if (dot(n, to_viewer) < 0.0) n = -n;
+    float diffuse = max(0.0, dot(n, u_light_to_world));
+    vec3 h = normalize(u_light_to_world + to_viewer);
+    float spec = diffuse > 0.0 ? pow(max(0.0, dot(n, h)), u_phong.w) : 0.0;
+    c.rgb = c.rgb * (u_phong.x + u_phong.y * diffuse) + vec3(u_phong.z * spec);
+  }
+  float alpha = c.a >= 1.0 ? 1.0 : 1.0 - pow(1.0 - c.a, k);
+  o_color = vec4(c.rgb * alpha, alpha);
+}
