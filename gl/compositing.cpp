@@ -68,7 +68,9 @@ void upload_transfer_function(const Texture& texture, const TransferFunction& tf
   check("upload transfer function");
 }
 
-void set_common_uniforms(GLuint p, const View& view, const Scene& scene, const ValueMapping& mapping, int tf_size) {
+void set_common_uniforms(GLuint p, const View& view, const Scene& scene, const ValueMapping& mapping, int tf_size,
+                         float alpha_test) {
+  glUniform1f(glGetUniformLocation(p, "u_alpha_test"), alpha_test);
   const glm::mat4 clip_from_world(view.clip_from_view * view.view_from_world);
   glUniformMatrix4fv(glGetUniformLocation(p, "u_clip_from_world"), 1, GL_FALSE, &clip_from_world[0][0]);
   glUniform1f(glGetUniformLocation(p, "u_value_scale"), mapping.scale);

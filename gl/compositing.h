@@ -36,7 +36,8 @@ void set_texture_parameters(GLenum target, GLint filter);
 void upload_transfer_function(const Texture& texture, const TransferFunction& tf, int size);
 
 // The uniforms every slicing shader shares: matrices, eye, mode, shading, value mapping, table size.
+// `alpha_test`: fragments whose opacity is at or below it are discarded.
 void set_common_uniforms(GLuint program, const View& view, const Scene& scene, const ValueMapping& mapping,
-                         int tf_size);
+                         int tf_size, float alpha_test);
 
 }  // namespace hvr::gl

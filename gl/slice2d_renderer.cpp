@@ -23,6 +23,7 @@ Slice2dOptions parse_slice2d_options(const MethodOptions& options) {
   o.interpolate = r.boolean("interpolate", o.interpolate);
   o.accumulation = parse_precision(r.string("precision", "rgba16f"), r.where("precision"));
   o.tf_size = r.integer("tf_size", o.tf_size, 2, 65536);
+  o.alpha_test = static_cast<float>(r.number("alpha_test", o.alpha_test, 0.0, 1.0));
   r.finish();
   o.context = parse_context_kind(options.gl, "--gl");
   return o;
@@ -152,7 +153,7 @@ Image Slice2dRenderer::render(const View& view, FrameStats& stats) {
   begin_compositing(mip, scene.background);
   glUseProgram(program_.id());
   const GLuint p = program_.id();
-  set_common_uniforms(p, view, scene, ValueMapping{value_scale_, value_offset_}, options_.tf_size);
+  set_common_uniforms(p, view, scene, ValueMapping{value_scale_, value_offset_}, options_.tf_size, options_.alpha_test);
   const glm::dvec3 scale = 1.0 / volume.spacing(), offset = -volume.origin() / volume.spacing();
   glUniform3f(glGetUniformLocation(p, "u_index_from_world_scale"), float(scale.x), float(scale.y), float(scale.z));
   glUniform3f(glGetUniformLocation(p, "u_index_from_world_offset"), float(offset.x), float(offset.y), float(offset.z));
@@ -193,7 +194,8 @@ void register_methods_2d() {
                   "  interpolate  intermediate slices blended from their two stored neighbours (default\n"
                   "               true); false draws the stored slices only (spacing / cos of the view angle)\n"
                   "  precision    accumulation: rgba8, rgba16f (default), rgba32f\n"
-                  "  tf_size      transfer-function table entries (default 4096)\n",
+                  "  tf_size      transfer-function table entries (default 4096)\n"
+                  "  alpha_test   discard fragments with opacity at or below this (default 0: the transparent ones)\n",
                   [](const MethodOptions& o) { return std::make_unique<Slice2dRenderer>(parse_slice2d_options(o)); });
 }
 

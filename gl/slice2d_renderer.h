@@ -16,6 +16,7 @@ struct Slice2dOptions {
   bool interpolate = true;               // false: one slice per stored slice (the plain variant)
   Precision accumulation = Precision::kRgba16f;
   int tf_size = 4096;
+  float alpha_test = 0.0f;                 // discard fragments with opacity <= this
   ContextKind context = ContextKind::kAuto;
 };
 

@@ -24,6 +24,8 @@ Slice3dOptions parse_slice3d_options(const MethodOptions& options) {
   o.slices = r.integer("slices", 0, 0, 100000);
   o.accumulation = parse_precision(r.string("precision", "rgba16f"), r.where("precision"));
   o.tf_size = r.integer("tf_size", o.tf_size, 2, 65536);
+  o.alpha_test = static_cast<float>(r.number("alpha_test", o.alpha_test, 0.0, 1.0));
+  o.preclassified = r.choice("classification", "post", {"post", "pre"}) == "pre";
   o.max_texture_size = r.integer("max_texture_size", 0, 2, 65536);
   r.finish();
   o.context = parse_context_kind(options.gl, "--gl");
@@ -98,7 +100,19 @@ void Slice3dRenderer::prepare(const Scene& scene) {
   // normalised on upload (NaN/Inf policy of docs/optical-model.md).
   const bool floats = volume.type() == ScalarType::kFloat32;
   std::vector<float> normalised;
-  if (floats || scene.shading.enabled) normalised = normalised_samples(volume, scene.window);
+  const bool pre = options_.preclassified;
+  if (pre && scene.mode == Mode::kMip)
+    throw InputError(scene.file + ": method.classification: pre-classification is for dvr (mip takes the scalar's maximum)");
+  if (floats || scene.shading.enabled || pre) normalised = normalised_samples(volume, scene.window);
+  // Pre-classification: associated RGBA of every voxel (exact TF), the only volume texture needed.
+  std::vector<glm::vec4> classified;
+  if (pre) {
+    classified.resize(normalised.size());
+    for (std::size_t i = 0; i < normalised.size(); ++i) {
+      const glm::vec4 c = scene.transfer_function.evaluate(normalised[i]);
+      classified[i] = glm::vec4(glm::vec3(c) * c.a, c.a);
+    }
+  }
   std::vector<glm::vec3> gradients;
   if (scene.shading.enabled) gradients = central_difference_gradients(normalised, d, volume.spacing());
   const ValueMapping mapping = value_mapping(volume, scene.window);
@@ -126,8 +140,11 @@ void Slice3dRenderer::prepare(const Scene& scene) {
           return out;
         };
         const std::string what = "slice3d: upload brick " + std::to_string(bricks_.size() + 1) + "/" + std::to_string(brick_total);
-        glBindTexture(GL_TEXTURE_3D, brick.volume.id());
-        if (floats) {
+        glBindTexture(GL_TEXTURE_3D, pre ? brick.classified.id() : brick.volume.id());
+        if (pre) {
+          const auto data = extract(classified.data());
+          glTexImage3D(GL_TEXTURE_3D, 0, GL_RGBA32F, n.x, n.y, n.z, 0, GL_RGBA, GL_FLOAT, data.data());
+        } else if (floats) {
           const auto data = extract(normalised.data());
           glTexImage3D(GL_TEXTURE_3D, 0, GL_R32F, n.x, n.y, n.z, 0, GL_RED, GL_FLOAT, data.data());
         } else if (volume.type() == ScalarType::kUint8) {
@@ -177,8 +194,10 @@ Image Slice3dRenderer::render(const View& view, FrameStats& stats) {
 
   glUseProgram(program_.id());
   const GLuint p = program_.id();
-  set_common_uniforms(p, view, scene, ValueMapping{value_scale_, value_offset_}, options_.tf_size);
+  set_common_uniforms(p, view, scene, ValueMapping{value_scale_, value_offset_}, options_.tf_size, options_.alpha_test);
   glUniform1f(glGetUniformLocation(p, "u_step_over_reference"), static_cast<float>(step / scene.reference_length));
+  glUniform1i(glGetUniformLocation(p, "u_preclassified"), options_.preclassified ? 1 : 0);
+  glUniform1i(glGetUniformLocation(p, "u_classified"), 3);
   glUniform1i(glGetUniformLocation(p, "u_volume"), 0);
   glUniform1i(glGetUniformLocation(p, "u_transfer_function"), 1);
   glUniform1i(glGetUniformLocation(p, "u_gradient"), 2);
@@ -240,6 +259,8 @@ Image Slice3dRenderer::render(const View& view, FrameStats& stats) {
         glBindTexture(GL_TEXTURE_3D, brick.volume.id());
         glActiveTexture(GL_TEXTURE2);
         glBindTexture(GL_TEXTURE_3D, brick.gradient.id());
+        glActiveTexture(GL_TEXTURE3);
+        glBindTexture(GL_TEXTURE_3D, brick.classified.id());
         glBufferData(GL_ARRAY_BUFFER, static_cast<GLsizeiptr>(vertices.size() * sizeof(float)), vertices.data(), GL_STREAM_DRAW);
         glDrawArrays(GL_TRIANGLES, 0, static_cast<GLsizei>(vertices.size() / 3));
         triangles += vertices.size() / 9;
@@ -264,6 +285,9 @@ void register_methods() {
                   "  slices     number of slices across the bounding sphere (overrides step)\n"
                   "  precision  accumulation: rgba8, rgba16f (default), rgba32f\n"
                   "  tf_size    transfer-function table entries (default 4096)\n"
+                  "  alpha_test discard fragments with opacity at or below this (default 0: the transparent ones)\n"
+                  "  classification  post (default: interpolate, then classify) or pre (classify voxels,\n"
+                  "             interpolate associated colour; dvr only)\n"
                   "  max_texture_size  brick the volume above this many voxels per axis (default: the driver's limit)\n",
                   [](const MethodOptions& o) { return std::make_unique<Slice3dRenderer>(parse_slice3d_options(o)); });
 }

@@ -16,6 +16,8 @@ struct Slice3dOptions {
   int slices = 0;                          // > 0: this many slices across the bounding sphere instead
   Precision accumulation = Precision::kRgba16f;
   int tf_size = 4096;                      // transfer-function table entries
+  float alpha_test = 0.0f;                 // discard fragments with opacity <= this
+  bool preclassified = false;              // classify voxels, interpolate associated colour
   int max_texture_size = 0;                // > 0: brick volumes larger than this per axis
   ContextKind context = ContextKind::kAuto;
 };
@@ -38,7 +40,7 @@ class Slice3dRenderer final : public Renderer {
   // gradients come from the whole volume, so they need no more overlap than that.
   struct Brick {
     glm::ivec3 lo, hi;
-    Texture volume, gradient;
+    Texture volume, gradient, classified;
   };
   Program program_;
   std::vector<Brick> bricks_;

@@ -21,6 +21,7 @@ uniform int u_mode;                      // 0 dvr, 1 mip
 uniform int u_shading;
 uniform vec3 u_light_to_world;
 uniform vec4 u_phong;
+uniform float u_alpha_test;
 out vec4 o_color;
 
 vec4 stack_sample(sampler2DArray stack, vec3 p) {
@@ -41,7 +42,7 @@ void main() {
     return;
   }
   vec4 c = texture(u_transfer_function, vec2((s * (u_tf_size - 1.0) + 0.5) / u_tf_size, 0.5));
-  if (c.a <= 0.0) discard;
+  if (c.a <= u_alpha_test) discard;  // alpha-test culling (0: only transparent)
   vec3 to_viewer = u_perspective == 1 ? normalize(u_eye - v_world) : -u_forward;
   // Planes perpendicular to u_axis, u_spacing apart: a ray crosses them spacing / |cos| apart.
   float k = u_spacing_over_reference / max(abs(to_viewer[u_axis]), 1e-6);

@@ -4,6 +4,8 @@
 in vec3 v_world;
 uniform sampler3D u_volume;
 uniform sampler3D u_gradient;
+uniform sampler3D u_classified;          // pre-classification: associated RGBA per voxel
+uniform int u_preclassified;
 uniform sampler2D u_transfer_function;   // size x 1 table over s in [0, 1]
 uniform vec3 u_texture_from_world_scale;
 uniform vec3 u_texture_from_world_offset;
@@ -17,18 +19,26 @@ uniform vec3 u_forward;
 uniform int u_mode;                      // 0 dvr, 1 mip
 uniform int u_shading;
 uniform vec3 u_light_to_world;
-uniform vec4 u_phong;                    // ambient, diffuse, specular, shininess
+uniform vec4 u_phong;
+uniform float u_alpha_test;                    // ambient, diffuse, specular, shininess
 out vec4 o_color;
 
 void main() {
   vec3 tc = v_world * u_texture_from_world_scale + u_texture_from_world_offset;
-  float s = clamp(texture(u_volume, tc).r * u_value_scale + u_value_offset, 0.0, 1.0);
-  if (u_mode == 1) {
-    o_color = vec4(s, 0.0, 0.0, 1.0);
-    return;
+  vec4 c;
+  if (u_preclassified == 1) {
+    // Classified per voxel, then interpolated as associated colour (opacity-weighted, 003 §3.2).
+    c = texture(u_classified, tc);
+    c.rgb = c.a > 0.0 ? c.rgb / c.a : vec3(0.0);
+  } else {
+    float s = clamp(texture(u_volume, tc).r * u_value_scale + u_value_offset, 0.0, 1.0);
+    if (u_mode == 1) {
+      o_color = vec4(s, 0.0, 0.0, 1.0);
+      return;
+    }
+    c = texture(u_transfer_function, vec2((s * (u_tf_size - 1.0) + 0.5) / u_tf_size, 0.5));
   }
-  vec4 c = texture(u_transfer_function, vec2((s * (u_tf_size - 1.0) + 0.5) / u_tf_size, 0.5));
-  if (c.a <= 0.0) discard;
+  if (c.a <= u_alpha_test) discard;  // alpha-test culling (0: only transparent)
   vec3 to_viewer = u_perspective == 1 ? normalize(u_eye - v_world) : -u_forward;
   // Planes are perpendicular to the view axis: a ray at angle theta to it crosses them 1/cos apart.
   float k = u_step_over_reference / max(dot(-to_viewer, u_forward), 1e-6);

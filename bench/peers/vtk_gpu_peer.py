@@ -165,8 +165,10 @@ def main():
                     help="repeat the timings R times, alternating VTK and hvr, and pool the frames "
                          "(fairer on a loaded machine; default 1)")
     ap.add_argument("--sweep", metavar="STEPS",
-                    help="also score VTK's GPU mapper (untimed) at these comma-separated steps, and at the "
+                    help="also score VTK's GPU mapper (briefly timed) at these comma-separated steps, and at the "
                          "same steps with jittering on; e.g. 1,0.5,0.25,0.1,0.05")
+    ap.add_argument("--sweep-frames", type=int, default=3,
+                    help="timed frames per sweep step, after 1 warm-up (default 3; timed once, not pooled)")
     ap.add_argument("--keep", metavar="DIR", help="keep the images in DIR")
     ap.add_argument("--json", metavar="PATH", help="also write the results as JSON")
     args = ap.parse_args()
@@ -291,10 +293,10 @@ def main():
             for step, jitter in [(x, False) for x in steps] + [(x, True) for x in steps]:
                 sp.mapper.SetSampleDistance(step * ref_length)
                 sp.mapper.SetUseJittering(1 if jitter else 0)
-                sp.volume.Modified()
-                sp.window.Render()
+                t = sp.render_timed(args.sweep_frames, warmups=1)["render"]
                 img = sp.grab()[::-1]
                 e = errors(img, ref)
+                e.update({"median_ms": median(t), "min_ms": min(t)})
                 e.update(split_errors(img, ref, dist))
                 e.update({"step": step, "jittering": jitter})
                 sweep.append(e)
@@ -387,12 +389,13 @@ def print_table(r):
               "rmse ratio %.2f" % (q["hvr"], q["vtk"], q["render_median"], q["render_min"], q["readback_median"],
                                    q["readback_min"], q["error_ratio"]))
     if r["sweep"]:
-        print("VTK GPU error as its step varies (untimed; same window re-configured):")
-        print("  %-8s %-9s %8s %8s %9s %9s %7s  %s" % ("step", "jitter", "rmse", "max", "int_rmse", "int_max",
-                                                     "band%", "interior mean signed RGB"))
+        print("VTK GPU as its step varies (one window re-configured; Render() ms of a few frames, one pass):")
+        print("  %-8s %-7s %9s %8s %8s %8s %9s %9s %7s  %s" % ("step", "jitter", "median_ms", "min_ms", "rmse", "max",
+                                                              "int_rmse", "int_max", "band%", "interior mean signed RGB"))
         for e in r["sweep"]:
-            print("  %-8g %-9s %8.3f %8.2f %9.3f %9.2f %6.1f%%  %s" % (
-                e["step"], "on" if e["jittering"] else "off", e["rmse_lsb"], e["max_lsb"], e["interior_rmse_lsb"],
+            print("  %-8g %-7s %9.2f %8.2f %8.3f %8.2f %9.3f %9.2f %6.1f%%  %s" % (
+                e["step"], "on" if e["jittering"] else "off", e["median_ms"], e["min_ms"], e["rmse_lsb"],
+                e["max_lsb"], e["interior_rmse_lsb"],
                 e["interior_max_lsb"], 100.0 * e["band_share_sq"],
                 "/".join("%+.2f" % x for x in e["interior_mean_rgb_lsb"])))
 
