@@ -73,7 +73,12 @@
   X(glUniform4f, PFNGLUNIFORM4FPROC)                                         \
   X(glUniformMatrix4fv, PFNGLUNIFORMMATRIX4FVPROC)                           \
   X(glDebugMessageCallback, PFNGLDEBUGMESSAGECALLBACKPROC)                   \
-  X(glDebugMessageControl, PFNGLDEBUGMESSAGECONTROLPROC)
+  X(glDebugMessageControl, PFNGLDEBUGMESSAGECONTROLPROC)                     \
+  X(glGenQueries, PFNGLGENQUERIESPROC)                                       \
+  X(glDeleteQueries, PFNGLDELETEQUERIESPROC)                                 \
+  X(glBeginQuery, PFNGLBEGINQUERYPROC)                                       \
+  X(glEndQuery, PFNGLENDQUERYPROC)                                           \
+  X(glGetQueryObjectui64v, PFNGLGETQUERYOBJECTUI64VPROC)
 
 namespace hvr::gl {
 
@@ -155,3 +160,8 @@ void load_functions(GetProcAddress get_proc, const std::string& context_name);
 #define glUniformMatrix4fv ::hvr::gl::hvr_glUniformMatrix4fv
 #define glDebugMessageCallback ::hvr::gl::hvr_glDebugMessageCallback
 #define glDebugMessageControl ::hvr::gl::hvr_glDebugMessageControl
+#define glGenQueries ::hvr::gl::hvr_glGenQueries
+#define glDeleteQueries ::hvr::gl::hvr_glDeleteQueries
+#define glBeginQuery ::hvr::gl::hvr_glBeginQuery
+#define glEndQuery ::hvr::gl::hvr_glEndQuery
+#define glGetQueryObjectui64v ::hvr::gl::hvr_glGetQueryObjectui64v

@@ -43,7 +43,12 @@ struct RenderbufferTraits {
   static void create(GLsizei n, GLuint* ids) { glGenRenderbuffers(n, ids); }
   static void destroy(GLsizei n, const GLuint* ids) { glDeleteRenderbuffers(n, ids); }
 };
+struct QueryTraits {
+  static void create(GLsizei n, GLuint* ids) { glGenQueries(n, ids); }
+  static void destroy(GLsizei n, const GLuint* ids) { glDeleteQueries(n, ids); }
+};
 using Texture = GlObject<TextureTraits>;
+using Query = GlObject<QueryTraits>;
 using Buffer = GlObject<BufferTraits>;
 using VertexArray = GlObject<VertexArrayTraits>;
 using Framebuffer = GlObject<FramebufferTraits>;

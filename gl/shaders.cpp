@@ -13,9 +13,13 @@ std::string_view shader_source(std::string_view name) {
 }
 
 namespace {
-Shader compile(GLenum type, std::string_view name) {
+Shader compile(GLenum type, std::string_view name, const std::vector<std::string>& defines) {
   Shader shader(type);
-  const std::string_view source = shader_source(name);
+  std::string source(shader_source(name));
+  const auto eol = source.find('\n');
+  std::string prefix;
+  for (const auto& d : defines) prefix += "#define " + d + "\n";
+  source.insert(eol == std::string::npos ? source.size() : eol + 1, prefix);
   const GLchar* text = source.data();
   const GLint length = static_cast<GLint>(source.size());
   glShaderSource(shader.id(), 1, &text, &length);
@@ -32,9 +36,10 @@ Shader compile(GLenum type, std::string_view name) {
 }
 }  // namespace
 
-Program build_program(std::string_view vertex_name, std::string_view fragment_name) {
-  Shader vs = compile(GL_VERTEX_SHADER, vertex_name);
-  Shader fs = compile(GL_FRAGMENT_SHADER, fragment_name);
+Program build_program(std::string_view vertex_name, std::string_view fragment_name,
+                      const std::vector<std::string>& defines) {
+  Shader vs = compile(GL_VERTEX_SHADER, vertex_name, defines);
+  Shader fs = compile(GL_FRAGMENT_SHADER, fragment_name, defines);
   Program program;
   glAttachShader(program.id(), vs.id());
   glAttachShader(program.id(), fs.id());

@@ -19,7 +19,10 @@ const std::vector<EmbeddedShader>& embedded_shaders();
 // The source of shaders/<name>; InvariantError when it was not embedded.
 std::string_view shader_source(std::string_view name);
 
-// Compiles and links; GlError with "<file>: <info log>" on failure.
-Program build_program(std::string_view vertex_name, std::string_view fragment_name);
+// Compiles and links; GlError with "<file>: <info log>" on failure. `defines` ("HVR_MIP 1", ...)
+// are inserted as #define lines after each source's #version line (line numbers in the info log
+// then count from the #version line + the defines).
+Program build_program(std::string_view vertex_name, std::string_view fragment_name,
+                      const std::vector<std::string>& defines = {});
 
 }  // namespace hvr::gl

@@ -174,8 +174,14 @@ Image Slice2dRenderer::render(const View& view, FrameStats& stats) {
   glBufferData(GL_ARRAY_BUFFER, static_cast<GLsizeiptr>(vertices.size() * sizeof(float)), vertices.data(), GL_STREAM_DRAW);
   glEnableVertexAttribArray(0);
   glVertexAttribPointer(0, 3, GL_FLOAT, GL_FALSE, 3 * sizeof(float), nullptr);
+  Query fragments;  // fragments that reached blending, for FrameStats
+  glBeginQuery(GL_SAMPLES_PASSED, fragments.id());
   glDrawArrays(GL_TRIANGLES, 0, static_cast<GLsizei>(vertices.size() / 3));
+  glEndQuery(GL_SAMPLES_PASSED);
   glFinish();
+  GLuint64 fragment_count = 0;
+  glGetQueryObjectui64v(fragments.id(), GL_QUERY_RESULT, &fragment_count);
+  stats.fragments += fragment_count;
   check("slice2d: draw " + std::to_string(planes) + " slices of stack " + std::string(1, "xyz"[axis]));
   const auto drawn = std::chrono::steady_clock::now();
   Image image = target.read();

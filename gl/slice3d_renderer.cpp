@@ -33,8 +33,20 @@ Slice3dOptions parse_slice3d_options(const MethodOptions& options) {
 }
 
 Slice3dRenderer::Slice3dRenderer(const Slice3dOptions& options)
-    : context_(shared_context(options.context)), options_(options) {
-  program_ = build_program("slice3d.vert", "slice3d.frag");
+    : context_(shared_context(options.context)), options_(options) {}
+
+const Program& Slice3dRenderer::program(bool mip, bool pre, bool shading, bool corrected_table, bool alpha_test) {
+  const int key = (mip ? 1 : 0) | (pre ? 2 : 0) | (shading ? 4 : 0) | (corrected_table ? 8 : 0) | (alpha_test ? 16 : 0);
+  auto it = programs_.find(key);
+  if (it == programs_.end()) {
+    auto flag = [](const char* name, bool on) { return std::string(name) + (on ? " 1" : " 0"); };
+    it = programs_
+             .emplace(key, build_program("slice3d.vert", "slice3d.frag",
+                                         {flag("HVR_MIP", mip), flag("HVR_PRE", pre), flag("HVR_SHADING", shading),
+                                          flag("HVR_CORRECTED_TABLE", corrected_table), flag("HVR_ALPHA_TEST", alpha_test)}))
+             .first;
+  }
+  return it->second;
 }
 
 namespace {
@@ -192,8 +204,21 @@ Image Slice3dRenderer::render(const View& view, FrameStats& stats) {
   const bool mip = scene.mode == Mode::kMip;
   begin_compositing(mip, scene.background);
 
-  glUseProgram(program_.id());
-  const GLuint p = program_.id();
+  // Orthographic: every fragment's segment is `step` long, so the opacity correction goes into the
+  // table once per frame instead of a pow() per fragment.
+  const bool corrected = view.projection == Projection::kOrthographic && !options_.preclassified && !mip;
+  const float k_frame = static_cast<float>(step / scene.reference_length);
+  if (corrected && k_frame != corrected_k_) {
+    std::vector<glm::vec4> table = scene.transfer_function.lut(options_.tf_size);
+    for (auto& e : table) e.a = e.a >= 1.0f ? 1.0f : static_cast<float>(-std::expm1(k_frame * std::log1p(-double(e.a))));
+    glBindTexture(GL_TEXTURE_2D, corrected_transfer_function_.id());
+    glTexImage2D(GL_TEXTURE_2D, 0, GL_RGBA32F, options_.tf_size, 1, 0, GL_RGBA, GL_FLOAT, table.data());
+    set_texture_parameters(GL_TEXTURE_2D, GL_LINEAR);
+    check("slice3d: upload corrected transfer function");
+    corrected_k_ = k_frame;
+  }
+  const GLuint p = program(mip, options_.preclassified, scene.shading.enabled, corrected, options_.alpha_test > 0.0f).id();
+  glUseProgram(p);
   set_common_uniforms(p, view, scene, ValueMapping{value_scale_, value_offset_}, options_.tf_size, options_.alpha_test);
   glUniform1f(glGetUniformLocation(p, "u_step_over_reference"), static_cast<float>(step / scene.reference_length));
   glUniform1i(glGetUniformLocation(p, "u_preclassified"), options_.preclassified ? 1 : 0);
@@ -202,7 +227,7 @@ Image Slice3dRenderer::render(const View& view, FrameStats& stats) {
   glUniform1i(glGetUniformLocation(p, "u_transfer_function"), 1);
   glUniform1i(glGetUniformLocation(p, "u_gradient"), 2);
   glActiveTexture(GL_TEXTURE1);
-  glBindTexture(GL_TEXTURE_2D, transfer_function_.id());
+  glBindTexture(GL_TEXTURE_2D, corrected ? corrected_transfer_function_.id() : transfer_function_.id());
   glBindVertexArray(vertex_array_.id());
   glBindBuffer(GL_ARRAY_BUFFER, vertices_.id());
   glEnableVertexAttribArray(0);
@@ -231,6 +256,8 @@ Image Slice3dRenderer::render(const View& view, FrameStats& stats) {
   const auto ox = order(0), oy = order(1), oz = order(2);
   const double e0 = glm::dot(view.eye, view.forward);
   std::size_t triangles = 0;
+  Query fragments;  // fragments that reached blending, for FrameStats and the fill-rate comparison
+  glBeginQuery(GL_SAMPLES_PASSED, fragments.id());
   std::vector<float> vertices;
   for (int bz : oz)
     for (int by : oy)
@@ -265,7 +292,11 @@ Image Slice3dRenderer::render(const View& view, FrameStats& stats) {
         glDrawArrays(GL_TRIANGLES, 0, static_cast<GLsizei>(vertices.size() / 3));
         triangles += vertices.size() / 9;
       }
+  glEndQuery(GL_SAMPLES_PASSED);
   glFinish();
+  GLuint64 fragment_count = 0;
+  glGetQueryObjectui64v(fragments.id(), GL_QUERY_RESULT, &fragment_count);
+  stats.fragments += fragment_count;
   check("slice3d: draw " + std::to_string(triangles) + " triangles in " + std::to_string(bricks_.size()) + " bricks");
   const auto drawn = std::chrono::steady_clock::now();
   Image image = target.read();

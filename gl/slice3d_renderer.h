@@ -1,6 +1,7 @@
 // slice3d: view-aligned 3D-texture slicing (004 §2), back to front, associated colours.
 #pragma once
 
+#include <map>
 #include <memory>
 #include <optional>
 
@@ -42,7 +43,12 @@ class Slice3dRenderer final : public Renderer {
     glm::ivec3 lo, hi;
     Texture volume, gradient, classified;
   };
-  Program program_;
+  // The shader variant for (mip, pre-classified, shaded, corrected table, alpha test), built on
+  // first use.
+  const Program& program(bool mip, bool pre, bool shading, bool corrected_table, bool alpha_test);
+  std::map<int, Program> programs_;
+  Texture corrected_transfer_function_;    // rgb, 1 - (1 - a)^k for corrected_k_
+  float corrected_k_ = -1.0f;
   std::vector<Brick> bricks_;
   glm::ivec3 brick_counts_{1};
   Texture transfer_function_;
