@@ -265,16 +265,26 @@ Image Slice3dRenderer::render(const View& view, FrameStats& stats) {
         const Brick& brick = bricks_[(static_cast<std::size_t>(bz) * brick_counts_.y + by) * brick_counts_.x + bx];
         const glm::dvec3 blo = volume.origin() + glm::dvec3(brick.lo) * volume.spacing();
         const glm::dvec3 bhi = volume.origin() + glm::dvec3(brick.hi) * volume.spacing();
+        // Cut slices from the brick's box grown by a quarter voxel; the shader's position test
+        // trims them to [blo, bhi), so seams and the domain's outline never depend on where a
+        // rasterised edge (with vertices snapped to llvmpipe's 1/256-pixel grid) happens to fall.
+        const glm::dvec3 margin = 0.25 * volume.spacing();
+        const glm::dvec3 clo = blo - margin, chi = bhi + margin;
+        const glm::vec3 closed(brick.hi.x == volume.dims().x - 1, brick.hi.y == volume.dims().y - 1,
+                               brick.hi.z == volume.dims().z - 1);
+        glUniform3f(glGetUniformLocation(p, "u_brick_lo"), float(blo.x), float(blo.y), float(blo.z));
+        glUniform3f(glGetUniformLocation(p, "u_brick_hi"), float(bhi.x), float(bhi.y), float(bhi.z));
+        glUniform3f(glGetUniformLocation(p, "u_brick_closed"), closed.x, closed.y, closed.z);
         double b_min = 1e300, b_max = -1e300;
         for (int c = 0; c < 8; ++c) {
-          const glm::dvec3 q((c & 1) ? bhi.x : blo.x, (c & 2) ? bhi.y : blo.y, (c & 4) ? bhi.z : blo.z);
+          const glm::dvec3 q((c & 1) ? chi.x : clo.x, (c & 2) ? chi.y : clo.y, (c & 4) ? chi.z : clo.z);
           const double dq = glm::dot(q - view.eye, view.forward);
           b_min = std::min(b_min, dq);
           b_max = std::max(b_max, dq);
         }
         vertices.clear();
         for (double k = std::floor(b_max / step); k * step >= b_min; k -= 1.0)  // back to front
-          append_slice(blo, bhi, view.forward, e0 + k * step, view.right, view.up, vertices);
+          append_slice(clo, chi, view.forward, e0 + k * step, view.right, view.up, vertices);
         if (vertices.empty()) continue;
         // World -> this brick's texture coordinates: voxel centres on texel centres.
         const glm::dvec3 n(brick.hi - brick.lo + 1);

@@ -4,8 +4,7 @@
 // normalised scalar for GL_MAX blending; HVR_PRE samples pre-classified colour; HVR_SHADING adds
 // Phong; HVR_CORRECTED_TABLE means the table already holds 1 - (1 - a)^k for this frame's
 // constant k (orthographic views), so no pow() per fragment; HVR_ALPHA_TEST discards fragments at
-// or below u_alpha_test (without it, a transparent fragment blends to no change anyway, and
-// llvmpipe runs shaders without discard faster).
+// or below u_alpha_test (a transparent fragment blends to no change anyway).
 in vec3 v_world;
 uniform sampler3D u_volume;
 uniform sampler3D u_gradient;
@@ -23,9 +22,19 @@ uniform vec3 u_forward;
 uniform vec3 u_light_to_world;
 uniform vec4 u_phong;                    // ambient, diffuse, specular, shininess
 uniform float u_alpha_test;
+uniform vec3 u_brick_lo;                 // this brick's share of the domain, world: half-open
+uniform vec3 u_brick_hi;                 // [lo, hi), closed where u_brick_closed is 1 (the
+uniform vec3 u_brick_closed;             // domain's far faces)
 out vec4 o_color;
 
 void main() {
+  // Slice polygons are cut a little larger than their brick, so that no rasterised polygon edge
+  // decides coverage; this test does, from the fragment's position: every fragment of the domain
+  // belongs to exactly one brick, and bricked and unbricked images cover the same pixels.
+  bvec3 below_hi = bvec3(v_world.x < u_brick_hi.x || (u_brick_closed.x > 0.5 && v_world.x <= u_brick_hi.x),
+                         v_world.y < u_brick_hi.y || (u_brick_closed.y > 0.5 && v_world.y <= u_brick_hi.y),
+                         v_world.z < u_brick_hi.z || (u_brick_closed.z > 0.5 && v_world.z <= u_brick_hi.z));
+  if (!all(greaterThanEqual(v_world, u_brick_lo)) || !all(below_hi)) discard;
   vec3 tc = v_world * u_texture_from_world_scale + u_texture_from_world_offset;
 #if HVR_PRE
   // Classified per voxel, then interpolated as associated colour (opacity-weighted, 003 §3.2).

@@ -127,13 +127,13 @@ TEST(Slice3d, IntegerVolumesAndPerspectiveMatchTheReference) {
 namespace hvr {
 namespace {
 
-// HARD-CASES #9: a 100x90x70 volume bricked at 32 voxels per axis (4x3x3 bricks) against the
+// HARD-CASES #9: a 100x90x70 volume bricked at 32 voxels per axis (4x3x3 bricks) renders as the
 // unbricked one. Bricks share their boundary voxel planes, gradients come from the whole volume,
-// every brick's slices lie on the same lattice, and bricks are drawn in visibility order, so each
-// pixel should receive the same fragments in the same order. Measured: RMSE 0.04-0.06 LSB, but
-// 4-7 of 9216 pixels along brick seams differ by up to 6.8 LSB, so the HARD-CASES gate (max 1 LSB)
-// is NOT met yet; the cause is open (issue 3) and docs/slice3d.md says so. This test holds the
-// measured state so that it cannot get worse: RMSE <= 0.1 LSB, at most 0.2% of pixels over 1 LSB.
+// every brick's slices lie on the same lattice, bricks are drawn in visibility order, and which
+// brick (if any) owns a fragment is decided by its position, not by rasterised polygon edges, so
+// each pixel receives the same fragments in the same order; only texture coordinates are computed
+// from another origin (~1e-6 voxel). Gate, float accumulation, whole image: max 1 LSB for DVR,
+// 2 LSB shaded, both projections.
 TEST(Slice3d, BrickedMatchesUnbricked) {
   if (auto why = context_missing("auto"); !why.empty()) GTEST_SKIP() << why;
   const glm::ivec3 dims(100, 90, 70);
@@ -158,13 +158,7 @@ TEST(Slice3d, BrickedMatchesUnbricked) {
       small["max_texture_size"] = 32;
       const Image whole = render_gl(scene, base), bricked = render_gl(scene, small);
       const ImageError e = compare_images(bricked, whole);
-      int over = 0;
-      for (std::size_t i = 0; i < whole.pixels().size(); ++i) {
-        const glm::vec4 d = glm::abs(bricked.pixels()[i] - whole.pixels()[i]) * 255.0f;
-        over += std::max({d.r, d.g, d.b, d.a}) > 1.0f;
-      }
-      EXPECT_LE(e.rmse_lsb, 0.1) << where;
-      EXPECT_LE(over, static_cast<int>(whole.pixels().size() / 500)) << where;  // 0.2%
+      EXPECT_LE(e.max_abs_lsb, shaded ? 2.0 : 1.0) << where;
       EXPECT_GT(whole.at(48, 48).a, 0.1f) << where;
     }
 }
