@@ -15,6 +15,6 @@ add_custom_command(
   COMMENT "Embedding shaders" VERBATIM)
 
 add_library(hvr_gl STATIC loader.cpp debug.cpp context.cpp context_egl.cpp context_osmesa.cpp
-            framebuffer.cpp shaders.cpp compositing.cpp slice3d_renderer.cpp slice2d_renderer.cpp ${embedded})
+            framebuffer.cpp shaders.cpp compositing.cpp bricks.cpp slice3d_renderer.cpp slice2d_renderer.cpp ${embedded})
 target_include_directories(hvr_gl SYSTEM PUBLIC ${HVR_GL_INCLUDE_DIR})
 target_link_libraries(hvr_gl PUBLIC hvr_core PRIVATE ${HVR_EGL_LIBRARY} ${CMAKE_DL_LIBS})

@@ -10,6 +10,7 @@
 
 #include "core/errors.h"
 #include "core/json_reader.h"
+#include "gl/bricks.h"
 #include "gl/compositing.h"
 #include "gl/errors.h"
 #include "gl/shaders.h"
@@ -100,14 +101,9 @@ void Slice3dRenderer::prepare(const Scene& scene) {
   const glm::ivec3 d = volume.dims();
   const int driver_limit = context_->info().max_3d_texture_size;
   const int limit = options_.max_texture_size > 0 ? std::min(options_.max_texture_size, driver_limit) : driver_limit;
-  // Bricks of at most `limit` voxels per axis, `limit - 1` cells each, sharing boundary planes.
-  const int cells_per_brick = limit - 1;
-  brick_counts_ = (d - 1 + cells_per_brick - 1) / cells_per_brick;
-  const std::size_t brick_total = static_cast<std::size_t>(brick_counts_.x) * brick_counts_.y * brick_counts_.z;
-  if (brick_total > 4096)
-    throw InputError(scene.volume_name + ": " + std::to_string(d.x) + "x" + std::to_string(d.y) + "x" +
-                     std::to_string(d.z) + " needs " + std::to_string(brick_total) + " bricks of " +
-                     std::to_string(limit) + "^3, more than the 4096 allowed");
+  // Bricks of at most `limit` voxels per axis, sharing boundary planes.
+  grid_ = make_brick_grid(d, limit, scene.volume_name);
+  const std::size_t brick_total = grid_.extents.size();
   // Integer data stays in its own type; the shader normalises. Float data is sanitised and
   // normalised on upload (NaN/Inf policy of docs/optical-model.md).
   const bool floats = volume.type() == ScalarType::kFloat32;
@@ -134,23 +130,12 @@ void Slice3dRenderer::prepare(const Scene& scene) {
   glActiveTexture(GL_TEXTURE0);
   bricks_.clear();
   bricks_.reserve(brick_total);
-  for (int bz = 0; bz < brick_counts_.z; ++bz)
-    for (int by = 0; by < brick_counts_.y; ++by)
-      for (int bx = 0; bx < brick_counts_.x; ++bx) {
+  for (const BrickExtent& extent : grid_.extents) {
         Brick brick;
-        brick.lo = glm::ivec3(bx, by, bz) * cells_per_brick;
-        brick.hi = glm::min(brick.lo + cells_per_brick, d - 1);
+        brick.lo = extent.lo;
+        brick.hi = extent.hi;
         const glm::ivec3 n = brick.hi - brick.lo + 1;
-        // Copies one brick's voxels (x fastest) out of a whole-volume array.
-        auto extract = [&](const auto* all) {
-          using T = std::remove_const_t<std::remove_pointer_t<decltype(all)>>;
-          std::vector<T> out(static_cast<std::size_t>(n.x) * n.y * n.z);
-          std::size_t i = 0;
-          for (int k = brick.lo.z; k <= brick.hi.z; ++k)
-            for (int j = brick.lo.y; j <= brick.hi.y; ++j)
-              for (int x = brick.lo.x; x <= brick.hi.x; ++x) out[i++] = all[volume.index(x, j, k)];
-          return out;
-        };
+        auto extract = [&](const auto* all) { return extract_block(all, d, extent); };
         const std::string what = "slice3d: upload brick " + std::to_string(bricks_.size() + 1) + "/" + std::to_string(brick_total);
         glBindTexture(GL_TEXTURE_3D, pre ? brick.classified.id() : brick.volume.id());
         if (pre) {
@@ -176,7 +161,7 @@ void Slice3dRenderer::prepare(const Scene& scene) {
           check(what + " gradients");
         }
         bricks_.push_back(std::move(brick));
-      }
+  }
   upload_transfer_function(transfer_function_, scene.transfer_function, options_.tf_size);
 }
 
@@ -233,48 +218,16 @@ Image Slice3dRenderer::render(const View& view, FrameStats& stats) {
   glEnableVertexAttribArray(0);
   glVertexAttribPointer(0, 3, GL_FLOAT, GL_FALSE, 3 * sizeof(float), nullptr);
 
-  // Bricks in visibility order, back to front: along each axis from the far side toward the eye
-  // (perspective: from both ends toward the brick holding the eye), valid for a grid of boxes.
-  auto order = [&](int axis) {
-    std::vector<int> idx;
-    const int n = brick_counts_[axis];
-    if (view.projection == Projection::kOrthographic) {
-      for (int i = 0; i < n; ++i) idx.push_back(view.forward[axis] > 0 ? n - 1 - i : i);
-    } else {
-      const double e = (view.eye[axis] - volume.origin()[axis]) / volume.spacing()[axis];  // index space
-      std::vector<std::pair<double, int>> by_distance;
-      const int cells = bricks_.front().hi[axis] - bricks_.front().lo[axis];  // per brick
-      for (int i = 0; i < n; ++i) {
-        const double c = 0.5 * (i * cells + std::min((i + 1) * cells, volume.dims()[axis] - 1));
-        by_distance.push_back({-std::abs(c - e), i});  // farthest first
-      }
-      std::sort(by_distance.begin(), by_distance.end());
-      for (const auto& [dist, i] : by_distance) idx.push_back(i);
-    }
-    return idx;
-  };
-  const auto ox = order(0), oy = order(1), oz = order(2);
   const double e0 = glm::dot(view.eye, view.forward);
   std::size_t triangles = 0;
   Query fragments;  // fragments that reached blending, for FrameStats and the fill-rate comparison
   glBeginQuery(GL_SAMPLES_PASSED, fragments.id());
   std::vector<float> vertices;
-  for (int bz : oz)
-    for (int by : oy)
-      for (int bx : ox) {
-        const Brick& brick = bricks_[(static_cast<std::size_t>(bz) * brick_counts_.y + by) * brick_counts_.x + bx];
-        const glm::dvec3 blo = volume.origin() + glm::dvec3(brick.lo) * volume.spacing();
-        const glm::dvec3 bhi = volume.origin() + glm::dvec3(brick.hi) * volume.spacing();
-        // Cut slices from the brick's box grown by a quarter voxel; the shader's position test
-        // trims them to [blo, bhi), so seams and the domain's outline never depend on where a
-        // rasterised edge (with vertices snapped to llvmpipe's 1/256-pixel grid) happens to fall.
-        const glm::dvec3 margin = 0.25 * volume.spacing();
-        const glm::dvec3 clo = blo - margin, chi = bhi + margin;
-        const glm::vec3 closed(brick.hi.x == volume.dims().x - 1, brick.hi.y == volume.dims().y - 1,
-                               brick.hi.z == volume.dims().z - 1);
-        glUniform3f(glGetUniformLocation(p, "u_brick_lo"), float(blo.x), float(blo.y), float(blo.z));
-        glUniform3f(glGetUniformLocation(p, "u_brick_hi"), float(bhi.x), float(bhi.y), float(bhi.z));
-        glUniform3f(glGetUniformLocation(p, "u_brick_closed"), closed.x, closed.y, closed.z);
+  for (const std::size_t index : visibility_order(grid_, view, volume)) {
+        const Brick& brick = bricks_[index];
+        const BrickBoxes boxes = brick_boxes(volume, grid_.extents[index]);
+        const glm::dvec3 blo = boxes.lo, clo = boxes.cut_lo, chi = boxes.cut_hi;
+        set_brick_uniforms(p, volume, grid_.extents[index]);
         double b_min = 1e300, b_max = -1e300;
         for (int c = 0; c < 8; ++c) {
           const glm::dvec3 q((c & 1) ? chi.x : clo.x, (c & 2) ? chi.y : clo.y, (c & 4) ? chi.z : clo.z);
@@ -301,7 +254,7 @@ Image Slice3dRenderer::render(const View& view, FrameStats& stats) {
         glBufferData(GL_ARRAY_BUFFER, static_cast<GLsizeiptr>(vertices.size() * sizeof(float)), vertices.data(), GL_STREAM_DRAW);
         glDrawArrays(GL_TRIANGLES, 0, static_cast<GLsizei>(vertices.size() / 3));
         triangles += vertices.size() / 9;
-      }
+  }
   glEndQuery(GL_SAMPLES_PASSED);
   glFinish();
   GLuint64 fragment_count = 0;

@@ -6,6 +6,7 @@
 #include <optional>
 
 #include "core/renderer.h"
+#include "gl/bricks.h"
 #include "gl/context.h"
 #include "gl/framebuffer.h"
 #include "gl/objects.h"
@@ -50,7 +51,7 @@ class Slice3dRenderer final : public Renderer {
   Texture corrected_transfer_function_;    // rgb, 1 - (1 - a)^k for corrected_k_
   float corrected_k_ = -1.0f;
   std::vector<Brick> bricks_;
-  glm::ivec3 brick_counts_{1};
+  BrickGrid grid_;
   Texture transfer_function_;
   VertexArray vertex_array_;
   Buffer vertices_;

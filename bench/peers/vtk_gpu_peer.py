@@ -16,7 +16,7 @@ import sys
 
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 # Importing checks for VTK + numpy, and re-runs *this* script under /usr/bin/python3 if needed.
-import vtk_raycast_peer as cpu  # noqa: E402
+import vtk_raycast_peer  # noqa: E402,F401
 
 import argparse  # noqa: E402
 import hashlib  # noqa: E402
