@@ -10,6 +10,7 @@
 
 #include "core/errors.h"
 #include "core/json_reader.h"
+#include "gl/bricks.h"
 #include "gl/compositing.h"
 #include "gl/errors.h"
 #include "gl/shaders.h"
@@ -24,6 +25,7 @@ Slice2dOptions parse_slice2d_options(const MethodOptions& options) {
   o.accumulation = parse_precision(r.string("precision", "rgba16f"), r.where("precision"));
   o.tf_size = r.integer("tf_size", o.tf_size, 2, 65536);
   o.alpha_test = static_cast<float>(r.number("alpha_test", o.alpha_test, 0.0, 1.0));
+  o.max_texture_size = r.integer("max_texture_size", 0, 2, 65536);
   r.finish();
   o.context = parse_context_kind(options.gl, "--gl");
   return o;
@@ -64,12 +66,9 @@ void Slice2dRenderer::prepare(const Scene& scene) {
   const glm::ivec3 d = volume.dims();
   GLint max_layers = 0;
   glGetIntegerv(GL_MAX_ARRAY_TEXTURE_LAYERS, &max_layers);
-  const int max_size = context_->info().max_texture_size;
-  for (int a = 0; a < 3; ++a)
-    if (d[a] > max_layers || d[(a + 1) % 3] > max_size)
-      throw InputError(scene.volume_name + ": " + std::to_string(d.x) + "x" + std::to_string(d.y) + "x" +
-                       std::to_string(d.z) + " exceeds the driver's limits for 2D stacks (" +
-                       std::to_string(max_layers) + " layers, " + std::to_string(max_size) + " texels)");
+  int limit = std::min(max_layers, context_->info().max_texture_size);
+  if (options_.max_texture_size > 0) limit = std::min(limit, options_.max_texture_size);
+  grid_ = make_brick_grid(d, limit, scene.volume_name);
   const ValueMapping mapping = value_mapping(volume, scene.window);
   value_scale_ = mapping.scale;
   value_offset_ = mapping.offset;
@@ -80,28 +79,44 @@ void Slice2dRenderer::prepare(const Scene& scene) {
   if (scene.shading.enabled) gradients = central_difference_gradients(normalised, d, volume.spacing());
   glPixelStorei(GL_UNPACK_ALIGNMENT, 1);
   glActiveTexture(GL_TEXTURE0);
-  for (int axis = 0; axis < 3; ++axis) {
-    const int ua = axis == 0 ? 1 : 0, va = axis == 2 ? 1 : 2;
-    const GLsizei w = d[ua], h = d[va], layers = d[axis];
-    glBindTexture(GL_TEXTURE_2D_ARRAY, stacks_[axis].id());
-    if (floats) {
-      const auto data = stack_layout(normalised.data(), d, axis);
-      glTexImage3D(GL_TEXTURE_2D_ARRAY, 0, GL_R32F, w, h, layers, 0, GL_RED, GL_FLOAT, data.data());
-    } else if (volume.type() == ScalarType::kUint8) {
-      const auto data = stack_layout(volume.values<std::uint8_t>().data(), d, axis);
-      glTexImage3D(GL_TEXTURE_2D_ARRAY, 0, GL_R8, w, h, layers, 0, GL_RED, GL_UNSIGNED_BYTE, data.data());
-    } else {
-      const auto data = stack_layout(volume.values<std::uint16_t>().data(), d, axis);
-      glTexImage3D(GL_TEXTURE_2D_ARRAY, 0, GL_R16, w, h, layers, 0, GL_RED, GL_UNSIGNED_SHORT, data.data());
-    }
-    set_texture_parameters(GL_TEXTURE_2D_ARRAY, GL_LINEAR);  // bilinear within a layer only
-    check("slice2d: upload stack " + std::string(1, "xyz"[axis]));
-    if (scene.shading.enabled) {
-      const auto g = stack_layout(gradients.data(), d, axis);
-      glBindTexture(GL_TEXTURE_2D_ARRAY, gradient_stacks_[axis].id());
-      glTexImage3D(GL_TEXTURE_2D_ARRAY, 0, GL_RGB32F, w, h, layers, 0, GL_RGB, GL_FLOAT, g.data());
-      set_texture_parameters(GL_TEXTURE_2D_ARRAY, GL_LINEAR);
-      check("slice2d: upload gradient stack " + std::string(1, "xyz"[axis]));
+  bricks_.clear();
+  bricks_.resize(grid_.extents.size());
+  for (std::size_t bi = 0; bi < grid_.extents.size(); ++bi) {
+    const BrickExtent& extent = grid_.extents[bi];
+    const glm::ivec3 n = extent.hi - extent.lo + 1;
+    // This brick's voxels, then each stack's layer-major layout of them.
+    std::vector<float> block_f;
+    std::vector<std::uint8_t> block_8;
+    std::vector<std::uint16_t> block_16;
+    if (floats) block_f = extract_block(normalised.data(), d, extent);
+    else if (volume.type() == ScalarType::kUint8) block_8 = extract_block(volume.values<std::uint8_t>().data(), d, extent);
+    else block_16 = extract_block(volume.values<std::uint16_t>().data(), d, extent);
+    std::vector<glm::vec3> block_g;
+    if (scene.shading.enabled) block_g = extract_block(gradients.data(), d, extent);
+    const std::string what = "slice2d: upload brick " + std::to_string(bi + 1) + "/" + std::to_string(grid_.extents.size());
+    for (int axis = 0; axis < 3; ++axis) {
+      const int ua = axis == 0 ? 1 : 0, va = axis == 2 ? 1 : 2;
+      const GLsizei w = n[ua], h = n[va], layers = n[axis];
+      glBindTexture(GL_TEXTURE_2D_ARRAY, bricks_[bi].stacks[axis].id());
+      if (floats) {
+        const auto data = stack_layout(block_f.data(), n, axis);
+        glTexImage3D(GL_TEXTURE_2D_ARRAY, 0, GL_R32F, w, h, layers, 0, GL_RED, GL_FLOAT, data.data());
+      } else if (volume.type() == ScalarType::kUint8) {
+        const auto data = stack_layout(block_8.data(), n, axis);
+        glTexImage3D(GL_TEXTURE_2D_ARRAY, 0, GL_R8, w, h, layers, 0, GL_RED, GL_UNSIGNED_BYTE, data.data());
+      } else {
+        const auto data = stack_layout(block_16.data(), n, axis);
+        glTexImage3D(GL_TEXTURE_2D_ARRAY, 0, GL_R16, w, h, layers, 0, GL_RED, GL_UNSIGNED_SHORT, data.data());
+      }
+      set_texture_parameters(GL_TEXTURE_2D_ARRAY, GL_LINEAR);  // bilinear within a layer only
+      check(what + " stack " + std::string(1, "xyz"[axis]));
+      if (scene.shading.enabled) {
+        const auto g = stack_layout(block_g.data(), n, axis);
+        glBindTexture(GL_TEXTURE_2D_ARRAY, bricks_[bi].gradient_stacks[axis].id());
+        glTexImage3D(GL_TEXTURE_2D_ARRAY, 0, GL_RGB32F, w, h, layers, 0, GL_RGB, GL_FLOAT, g.data());
+        set_texture_parameters(GL_TEXTURE_2D_ARRAY, GL_LINEAR);
+        check(what + " gradient stack " + std::string(1, "xyz"[axis]));
+      }
     }
   }
   upload_transfer_function(transfer_function_, scene.transfer_function, options_.tf_size);
@@ -115,7 +130,6 @@ Image Slice2dRenderer::render(const View& view, FrameStats& stats) {
   const auto start = std::chrono::steady_clock::now();
   const Volume& volume = *scene.volume;
   const glm::dvec3 lo = volume.world_min(), hi = volume.world_max();
-  const glm::dvec3 dims(volume.dims());
 
   // The stack: the axis the view looks along most; ties go to the lower axis (deterministic).
   // For perspective the central ray decides, as in the paper.
@@ -128,25 +142,10 @@ Image Slice2dRenderer::render(const View& view, FrameStats& stats) {
   const double spacing = options_.interpolate ? options_.step * scene.reference_length * cos_axis
                                               : volume.spacing()[axis];
   const int planes = static_cast<int>(std::floor((hi[axis] - lo[axis]) / spacing + 1e-9)) + 1;
-  std::vector<float> vertices;
-  vertices.reserve(static_cast<std::size_t>(planes) * 18);
   const int ua = axis == 0 ? 1 : 0, va = axis == 2 ? 1 : 2;
   // Back to front: from the end farther from the eye (orthographic: along the view direction).
   const bool far_is_high = view.projection == Projection::kOrthographic ? view.forward[axis] > 0
                                                                         : view.eye[axis] < 0.5 * (lo[axis] + hi[axis]);
-  for (int n = 0; n < planes; ++n) {
-    const int j = far_is_high ? planes - 1 - n : n;
-    const double x = lo[axis] + j * spacing;
-    glm::dvec3 corner[4];
-    for (int c = 0; c < 4; ++c) {
-      corner[c][axis] = x;
-      corner[c][ua] = (c == 1 || c == 2) ? hi[ua] : lo[ua];
-      corner[c][va] = (c >= 2) ? hi[va] : lo[va];
-    }
-    for (int idx : {0, 1, 2, 0, 2, 3})
-      vertices.insert(vertices.end(), {float(corner[idx].x), float(corner[idx].y), float(corner[idx].z)});
-  }
-
   const bool mip = scene.mode == Mode::kMip;
   OffscreenTarget target(view.width, view.height, mip ? Precision::kRgba32f : options_.accumulation);
   target.bind();
@@ -154,35 +153,60 @@ Image Slice2dRenderer::render(const View& view, FrameStats& stats) {
   glUseProgram(program_.id());
   const GLuint p = program_.id();
   set_common_uniforms(p, view, scene, ValueMapping{value_scale_, value_offset_}, options_.tf_size, options_.alpha_test);
-  const glm::dvec3 scale = 1.0 / volume.spacing(), offset = -volume.origin() / volume.spacing();
+  const glm::dvec3 scale = 1.0 / volume.spacing();
   glUniform3f(glGetUniformLocation(p, "u_index_from_world_scale"), float(scale.x), float(scale.y), float(scale.z));
-  glUniform3f(glGetUniformLocation(p, "u_index_from_world_offset"), float(offset.x), float(offset.y), float(offset.z));
-  glUniform3f(glGetUniformLocation(p, "u_dims"), float(dims.x), float(dims.y), float(dims.z));
   glUniform1i(glGetUniformLocation(p, "u_axis"), axis);
   glUniform1f(glGetUniformLocation(p, "u_spacing_over_reference"), static_cast<float>(spacing / scene.reference_length));
   glUniform1i(glGetUniformLocation(p, "u_stack"), 0);
   glUniform1i(glGetUniformLocation(p, "u_transfer_function"), 1);
   glUniform1i(glGetUniformLocation(p, "u_gradient_stack"), 2);
-  glActiveTexture(GL_TEXTURE0);
-  glBindTexture(GL_TEXTURE_2D_ARRAY, stacks_[axis].id());
   glActiveTexture(GL_TEXTURE1);
   glBindTexture(GL_TEXTURE_2D, transfer_function_.id());
-  glActiveTexture(GL_TEXTURE2);
-  glBindTexture(GL_TEXTURE_2D_ARRAY, gradient_stacks_[axis].id());
   glBindVertexArray(vertex_array_.id());
   glBindBuffer(GL_ARRAY_BUFFER, vertices_.id());
-  glBufferData(GL_ARRAY_BUFFER, static_cast<GLsizeiptr>(vertices.size() * sizeof(float)), vertices.data(), GL_STREAM_DRAW);
   glEnableVertexAttribArray(0);
   glVertexAttribPointer(0, 3, GL_FLOAT, GL_FALSE, 3 * sizeof(float), nullptr);
   Query fragments;  // fragments that reached blending, for FrameStats
   glBeginQuery(GL_SAMPLES_PASSED, fragments.id());
-  glDrawArrays(GL_TRIANGLES, 0, static_cast<GLsizei>(vertices.size() / 3));
+  std::vector<float> vertices;
+  for (const std::size_t bi : visibility_order(grid_, view, volume)) {
+    const BrickExtent& extent = grid_.extents[bi];
+    const BrickBoxes boxes = brick_boxes(volume, extent);
+    // The global planes that cross this brick's (slightly larger) cut box, back to front.
+    vertices.clear();
+    for (int n = 0; n < planes; ++n) {
+      const int j = far_is_high ? planes - 1 - n : n;
+      const double x = lo[axis] + j * spacing;
+      if (x < boxes.cut_lo[axis] || x > boxes.cut_hi[axis]) continue;
+      glm::dvec3 corner[4];
+      for (int c = 0; c < 4; ++c) {
+        corner[c][axis] = x;
+        corner[c][ua] = (c == 1 || c == 2) ? boxes.cut_hi[ua] : boxes.cut_lo[ua];
+        corner[c][va] = (c >= 2) ? boxes.cut_hi[va] : boxes.cut_lo[va];
+      }
+      for (int idx : {0, 1, 2, 0, 2, 3})
+        vertices.insert(vertices.end(), {float(corner[idx].x), float(corner[idx].y), float(corner[idx].z)});
+    }
+    if (vertices.empty()) continue;
+    set_brick_uniforms(p, volume, extent);
+    const glm::dvec3 offset = -volume.origin() / volume.spacing() - glm::dvec3(extent.lo);
+    const glm::dvec3 dims(extent.hi - extent.lo + 1);
+    glUniform3f(glGetUniformLocation(p, "u_index_from_world_offset"), float(offset.x), float(offset.y), float(offset.z));
+    glUniform3f(glGetUniformLocation(p, "u_dims"), float(dims.x), float(dims.y), float(dims.z));
+    glActiveTexture(GL_TEXTURE0);
+    glBindTexture(GL_TEXTURE_2D_ARRAY, bricks_[bi].stacks[axis].id());
+    glActiveTexture(GL_TEXTURE2);
+    glBindTexture(GL_TEXTURE_2D_ARRAY, bricks_[bi].gradient_stacks[axis].id());
+    glBufferData(GL_ARRAY_BUFFER, static_cast<GLsizeiptr>(vertices.size() * sizeof(float)), vertices.data(), GL_STREAM_DRAW);
+    glDrawArrays(GL_TRIANGLES, 0, static_cast<GLsizei>(vertices.size() / 3));
+  }
   glEndQuery(GL_SAMPLES_PASSED);
   glFinish();
   GLuint64 fragment_count = 0;
   glGetQueryObjectui64v(fragments.id(), GL_QUERY_RESULT, &fragment_count);
   stats.fragments += fragment_count;
-  check("slice2d: draw " + std::to_string(planes) + " slices of stack " + std::string(1, "xyz"[axis]));
+  check("slice2d: draw " + std::to_string(planes) + " slices of stack " + std::string(1, "xyz"[axis]) + " in " +
+        std::to_string(bricks_.size()) + " bricks");
   const auto drawn = std::chrono::steady_clock::now();
   Image image = target.read();
   end_compositing();
@@ -201,6 +225,7 @@ void register_methods_2d() {
                   "               true); false draws the stored slices only (spacing / cos of the view angle)\n"
                   "  precision    accumulation: rgba8, rgba16f (default), rgba32f\n"
                   "  tf_size      transfer-function table entries (default 4096)\n"
+                  "  max_texture_size  brick the volume above this many voxels per axis (default: the driver's limits)\n"
                   "  alpha_test   discard fragments with opacity at or below this (default 0: the transparent ones)\n",
                   [](const MethodOptions& o) { return std::make_unique<Slice2dRenderer>(parse_slice2d_options(o)); });
 }

@@ -3,8 +3,10 @@
 #pragma once
 
 #include <memory>
+#include <vector>
 
 #include "core/renderer.h"
+#include "gl/bricks.h"
 #include "gl/context.h"
 #include "gl/framebuffer.h"
 #include "gl/objects.h"
@@ -16,6 +18,7 @@ struct Slice2dOptions {
   bool interpolate = true;               // false: one slice per stored slice (the plain variant)
   Precision accumulation = Precision::kRgba16f;
   int tf_size = 4096;
+  int max_texture_size = 0;              // > 0: brick volumes larger than this per axis
   float alpha_test = 0.0f;                 // discard fragments with opacity <= this
   ContextKind context = ContextKind::kAuto;
 };
@@ -33,8 +36,14 @@ class Slice2dRenderer final : public Renderer {
   std::shared_ptr<Context> context_;          // first member: created first, destroyed last
   Slice2dOptions options_;
   const Scene* scene_ = nullptr;
+  // One brick's three stacks (and gradient stacks when shaded).
+  struct Brick {
+    Texture stacks[3], gradient_stacks[3];
+  };
   Program program_;
-  Texture stacks_[3], gradient_stacks_[3], transfer_function_;
+  BrickGrid grid_;
+  std::vector<Brick> bricks_;
+  Texture transfer_function_;
   VertexArray vertex_array_;
   Buffer vertices_;
   float value_scale_ = 1.0f, value_offset_ = 0.0f;

@@ -22,6 +22,9 @@ uniform int u_shading;
 uniform vec3 u_light_to_world;
 uniform vec4 u_phong;
 uniform float u_alpha_test;
+uniform vec3 u_brick_lo;                 // this brick's share of the domain (gl/bricks.h):
+uniform vec3 u_brick_hi;                 // [lo, hi), closed at the domain's far faces
+uniform vec3 u_brick_closed;
 out vec4 o_color;
 
 vec4 stack_sample(sampler2DArray stack, vec3 p) {
@@ -35,7 +38,12 @@ vec4 stack_sample(sampler2DArray stack, vec3 p) {
 }
 
 void main() {
-  vec3 p = v_world * u_index_from_world_scale + u_index_from_world_offset;
+  // The same position test as slice3d.frag: every fragment belongs to exactly one brick.
+  bvec3 below_hi = bvec3(v_world.x < u_brick_hi.x || (u_brick_closed.x > 0.5 && v_world.x <= u_brick_hi.x),
+                         v_world.y < u_brick_hi.y || (u_brick_closed.y > 0.5 && v_world.y <= u_brick_hi.y),
+                         v_world.z < u_brick_hi.z || (u_brick_closed.z > 0.5 && v_world.z <= u_brick_hi.z));
+  if (!all(greaterThanEqual(v_world, u_brick_lo)) || !all(below_hi)) discard;
+  vec3 p = v_world * u_index_from_world_scale + u_index_from_world_offset;  // this brick's index space
   float s = clamp(stack_sample(u_stack, p).r * u_value_scale + u_value_offset, 0.0, 1.0);
   if (u_mode == 1) {
     o_color = vec4(s, 0.0, 0.0, 1.0);

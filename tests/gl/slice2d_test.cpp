@@ -75,3 +75,46 @@ TEST(Slice2d, StackSwitchAt45DegreesIsABoundedJump) {
 
 }  // namespace
 }  // namespace hvr
+
+namespace hvr {
+namespace {
+
+// Bricked stacks render as unbricked ones (HARD-CASES #9, as for slice3d): bricks share boundary
+// planes, planes come from one global lattice, bricks go back to front, and the shader's position
+// test gives each fragment to one brick. Only texture coordinates come from another origin.
+// Gate, float accumulation, whole image: max 1 LSB for DVR, 2 LSB shaded, both projections, on a
+// 100x90x70 volume at 32 voxels per axis, at an angle where the stack axis is x and at one where
+// it is z.
+TEST(Slice2d, BrickedMatchesUnbricked) {
+  if (auto why = context_missing("auto"); !why.empty()) GTEST_SKIP() << why;
+  const glm::ivec3 dims(100, 90, 70);
+  const glm::dvec3 spacing = 2.0 / glm::dvec3(dims - 1);
+  Volume v(dims, ScalarType::kFloat32, spacing, glm::dvec3(-1.0));
+  for (int k = 0; k < dims.z; ++k)
+    for (int j = 0; j < dims.y; ++j)
+      for (int i = 0; i < dims.x; ++i)
+        v.set_value(v.index(i, j, k), phantoms::marschner_lobb(glm::dvec3(-1.0) + glm::dvec3(i, j, k) * spacing));
+  for (double azimuth : {25.0, 70.0})
+    for (bool shaded : {false, true})
+      for (Projection projection : {Projection::kOrthographic, Projection::kPerspective}) {
+        Scene scene = test::scene_for(Volume(v), 96, 96);
+        scene.window = ValueWindow{0.0, 1.0};
+        scene.transfer_function = test::phantom_scene("marschner-lobb", 9, 8).transfer_function;
+        scene.shading.enabled = shaded;
+        scene.camera.projection = projection;
+        scene.camera.azimuth_deg = azimuth;
+        scene.camera.elevation_deg = 15.0;
+        const nlohmann::json base = {{"step", 0.5}, {"precision", "rgba32f"}};
+        nlohmann::json small = base;
+        small["max_texture_size"] = 32;
+        const Image whole = render_gl(scene, base, "auto", "slice2d");
+        const Image bricked = render_gl(scene, small, "auto", "slice2d");
+        const std::string where = std::to_string(azimuth) + (shaded ? " shaded" : " dvr") +
+                                  (projection == Projection::kPerspective ? " perspective" : " ortho");
+        EXPECT_LE(compare_images(bricked, whole).max_abs_lsb, shaded ? 2.0 : 1.0) << where;
+        EXPECT_GT(whole.at(48, 48).a, 0.1f) << where;
+      }
+}
+
+}  // namespace
+}  // namespace hvr
