@@ -1,4 +1,4 @@
-// Google Benchmark: slice3d on the Marschner–Lobb phantom at 512^2 (llvmpipe on CPU-only machines),
+// Google Benchmark: slice3d and slice2d on the Marschner–Lobb phantom at 512^2 (llvmpipe on CPU-only machines),
 // ms per frame for slice spacings and accumulation precisions. Skips when there is no GL context.
 #include <benchmark/benchmark.h>
 
@@ -16,7 +16,17 @@
 
 namespace {
 
+void run_slicer(benchmark::State& state, const char* method, const nlohmann::json& options);
+
 void BM_Slice3d(benchmark::State& state, const char* precision) {
+  run_slicer(state, "slice3d", {{"step", static_cast<double>(state.range(1)) / 100.0}, {"precision", precision}});
+}
+
+void BM_Slice2d(benchmark::State& state, bool interpolate) {
+  run_slicer(state, "slice2d", {{"step", static_cast<double>(state.range(1)) / 100.0}, {"interpolate", interpolate}});
+}
+
+void run_slicer(benchmark::State& state, const char* method, const nlohmann::json& options) {
   try {
     hvr::gl::shared_context(hvr::gl::ContextKind::kAuto);
   } catch (const std::exception& e) {
@@ -28,8 +38,8 @@ void BM_Slice3d(benchmark::State& state, const char* precision) {
   doc["image"] = {{"width", 512}, {"height", 512}};
   const hvr::Scene scene = hvr::parse_scene(doc, "<bench>", ".");
   hvr::MethodOptions mo;
-  mo.json = {{"step", static_cast<double>(state.range(1)) / 100.0}, {"precision", precision}};
-  auto renderer = hvr::make_renderer("slice3d", mo);
+  mo.json = options;
+  auto renderer = hvr::make_renderer(method, mo);
   renderer->prepare(scene);
   const hvr::View view = scene.view();
   std::uint64_t fragments = 0;
@@ -108,5 +118,7 @@ BENCHMARK(BM_FillRateLimit)->Arg(100)->Arg(200)->Unit(benchmark::kMillisecond)->
 BENCHMARK_CAPTURE(BM_Slice3d, rgba16f, "rgba16f")->Args({41, 50})->Args({41, 25})->Unit(benchmark::kMillisecond)->UseRealTime();
 BENCHMARK_CAPTURE(BM_Slice3d, rgba32f, "rgba32f")->Args({41, 25})->Unit(benchmark::kMillisecond)->UseRealTime();
 BENCHMARK_CAPTURE(BM_Slice3d, rgba8, "rgba8")->Args({41, 25})->Unit(benchmark::kMillisecond)->UseRealTime();
+BENCHMARK_CAPTURE(BM_Slice2d, interpolated, true)->Args({41, 25})->Unit(benchmark::kMillisecond)->UseRealTime();
+BENCHMARK_CAPTURE(BM_Slice2d, plain, false)->Args({41, 25})->Unit(benchmark::kMillisecond)->UseRealTime();
 
 }  // namespace

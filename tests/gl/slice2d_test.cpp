@@ -1,7 +1,9 @@
 // slice2d against the reference ray caster: interpolated intermediate slices hold the error at
 // every angle, the plain variant does not, and the stack switch at 45 degrees is a bounded jump.
+#include <gmock/gmock.h>
 #include <gtest/gtest.h>
 
+#include "core/errors.h"
 #include "core/metrics.h"
 #include "gl/slice2d_renderer.h"
 #include "tests/support/gl.h"
@@ -114,6 +116,27 @@ TEST(Slice2d, BrickedMatchesUnbricked) {
         EXPECT_LE(compare_images(bricked, whole).max_abs_lsb, shaded ? 2.0 : 1.0) << where;
         EXPECT_GT(whole.at(48, 48).a, 0.1f) << where;
       }
+}
+
+}  // namespace
+}  // namespace hvr
+
+namespace hvr {
+namespace {
+
+// A volume beyond every limit is one clear InputError naming the volume, never a crash:
+// 41^3 at 2 voxels per brick would need 40^3 bricks.
+TEST(Slicers, RefuseVolumesBeyondTheBrickLimit) {
+  if (auto why = context_missing("auto"); !why.empty()) GTEST_SKIP() << why;
+  const Scene scene = test::phantom_scene("marschner-lobb", 41, 16);
+  for (const char* method : {"slice3d", "slice2d"}) {
+    try {
+      render_gl(scene, {{"max_texture_size", 2}}, "auto", method);
+      ADD_FAILURE() << method << " accepted 64000 bricks";
+    } catch (const InputError& e) {
+      EXPECT_THAT(e.what(), ::testing::HasSubstr("marschner-lobb: 41x41x41 needs 64000 bricks")) << method;
+    }
+  }
 }
 
 }  // namespace
