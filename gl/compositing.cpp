@@ -1,6 +1,9 @@
 // Shared compositing helpers of the slicing methods.
 #include "gl/compositing.h"
 
+#include <cmath>
+#include <vector>
+
 #include "gl/errors.h"
 #include "gl/loader.h"
 
@@ -66,6 +69,15 @@ void upload_transfer_function(const Texture& texture, const TransferFunction& tf
   glTexImage2D(GL_TEXTURE_2D, 0, GL_RGBA32F, size, 1, 0, GL_RGBA, GL_FLOAT, lut.data());
   set_texture_parameters(GL_TEXTURE_2D, GL_LINEAR);
   check("upload transfer function");
+}
+
+void upload_corrected_transfer_function(const Texture& texture, const TransferFunction& tf, int size, float k) {
+  std::vector<glm::vec4> table = tf.lut(size);
+  for (auto& e : table) e.a = e.a >= 1.0f ? 1.0f : static_cast<float>(-std::expm1(k * std::log1p(-double(e.a))));
+  glBindTexture(GL_TEXTURE_2D, texture.id());
+  glTexImage2D(GL_TEXTURE_2D, 0, GL_RGBA32F, size, 1, 0, GL_RGBA, GL_FLOAT, table.data());
+  set_texture_parameters(GL_TEXTURE_2D, GL_LINEAR);
+  check("upload corrected transfer function");
 }
 
 void set_common_uniforms(GLuint p, const View& view, const Scene& scene, const ValueMapping& mapping, int tf_size,

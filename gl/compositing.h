@@ -35,6 +35,10 @@ void set_texture_parameters(GLenum target, GLint filter);
 // The transfer function as a size x 1 RGBA32F table, linearly filtered.
 void upload_transfer_function(const Texture& texture, const TransferFunction& tf, int size);
 
+// The same table with alpha replaced by 1 - (1 - a)^k: the opacity correction of a segment k
+// reference lengths long, for views where every fragment's segment has that length.
+void upload_corrected_transfer_function(const Texture& texture, const TransferFunction& tf, int size, float k);
+
 // The uniforms every slicing shader shares: matrices, eye, mode, shading, value mapping, table size.
 // `alpha_test`: fragments whose opacity is at or below it are discarded.
 void set_common_uniforms(GLuint program, const View& view, const Scene& scene, const ValueMapping& mapping,

@@ -55,4 +55,16 @@ Program build_program(std::string_view vertex_name, std::string_view fragment_na
   return program;
 }
 
+const Program& ShaderVariants::get(const std::vector<std::pair<std::string, bool>>& flags) {
+  std::vector<std::string> defines;
+  std::string key;
+  for (const auto& [name, on] : flags) {
+    defines.push_back(name + (on ? " 1" : " 0"));
+    key += on ? '1' : '0';
+  }
+  auto it = programs_.find(key);
+  if (it == programs_.end()) it = programs_.emplace(key, build_program(vertex_, fragment_, defines)).first;
+  return it->second;
+}
+
 }  // namespace hvr::gl

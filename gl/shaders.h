@@ -2,7 +2,9 @@
 // named by the shader's file.
 #pragma once
 
+#include <map>
 #include <string>
+#include <utility>
 #include <string_view>
 #include <vector>
 
@@ -24,5 +26,18 @@ std::string_view shader_source(std::string_view name);
 // then count from the #version line + the defines).
 Program build_program(std::string_view vertex_name, std::string_view fragment_name,
                       const std::vector<std::string>& defines = {});
+
+// The compiled variants of one shader pair, each built on first use. `flags` become
+// "#define NAME 1" or "#define NAME 0".
+class ShaderVariants {
+ public:
+  ShaderVariants(std::string vertex_name, std::string fragment_name)
+      : vertex_(std::move(vertex_name)), fragment_(std::move(fragment_name)) {}
+  const Program& get(const std::vector<std::pair<std::string, bool>>& flags);
+
+ private:
+  std::string vertex_, fragment_;
+  std::map<std::string, Program> programs_;
+};
 
 }  // namespace hvr::gl

@@ -32,9 +32,7 @@ Slice2dOptions parse_slice2d_options(const MethodOptions& options) {
 }
 
 Slice2dRenderer::Slice2dRenderer(const Slice2dOptions& options)
-    : context_(shared_context(options.context)), options_(options) {
-  program_ = build_program("slice3d.vert", "slice2d.frag");
-}
+    : context_(shared_context(options.context)), options_(options) {}
 
 namespace {
 
@@ -150,8 +148,16 @@ Image Slice2dRenderer::render(const View& view, FrameStats& stats) {
   OffscreenTarget target(view.width, view.height, mip ? Precision::kRgba32f : options_.accumulation);
   target.bind();
   begin_compositing(mip, scene.background);
-  glUseProgram(program_.id());
-  const GLuint p = program_.id();
+  // Orthographic: every fragment's segment has the same length, so the correction goes into the table.
+  const bool corrected = view.projection == Projection::kOrthographic && !mip;
+  const float k_frame = static_cast<float>(spacing / cos_axis / scene.reference_length);
+  if (corrected && k_frame != corrected_k_) {
+    upload_corrected_transfer_function(corrected_transfer_function_, scene.transfer_function, options_.tf_size, k_frame);
+    corrected_k_ = k_frame;
+  }
+  const GLuint p =
+      programs_.get({{"HVR_MIP", mip}, {"HVR_SHADING", scene.shading.enabled}, {"HVR_CORRECTED_TABLE", corrected}}).id();
+  glUseProgram(p);
   set_common_uniforms(p, view, scene, ValueMapping{value_scale_, value_offset_}, options_.tf_size, options_.alpha_test);
   const glm::dvec3 scale = 1.0 / volume.spacing();
   glUniform3f(glGetUniformLocation(p, "u_index_from_world_scale"), float(scale.x), float(scale.y), float(scale.z));
@@ -161,7 +167,7 @@ Image Slice2dRenderer::render(const View& view, FrameStats& stats) {
   glUniform1i(glGetUniformLocation(p, "u_transfer_function"), 1);
   glUniform1i(glGetUniformLocation(p, "u_gradient_stack"), 2);
   glActiveTexture(GL_TEXTURE1);
-  glBindTexture(GL_TEXTURE_2D, transfer_function_.id());
+  glBindTexture(GL_TEXTURE_2D, corrected ? corrected_transfer_function_.id() : transfer_function_.id());
   glBindVertexArray(vertex_array_.id());
   glBindBuffer(GL_ARRAY_BUFFER, vertices_.id());
   glEnableVertexAttribArray(0);

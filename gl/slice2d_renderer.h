@@ -10,6 +10,7 @@
 #include "gl/context.h"
 #include "gl/framebuffer.h"
 #include "gl/objects.h"
+#include "gl/shaders.h"
 
 namespace hvr::gl {
 
@@ -40,7 +41,9 @@ class Slice2dRenderer final : public Renderer {
   struct Brick {
     Texture stacks[3], gradient_stacks[3];
   };
-  Program program_;
+  ShaderVariants programs_{"slice3d.vert", "slice2d.frag"};
+  Texture corrected_transfer_function_;  // rgb, 1 - (1 - a)^k for corrected_k_
+  float corrected_k_ = -1.0f;
   BrickGrid grid_;
   std::vector<Brick> bricks_;
   Texture transfer_function_;

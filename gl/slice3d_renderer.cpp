@@ -36,20 +36,6 @@ Slice3dOptions parse_slice3d_options(const MethodOptions& options) {
 Slice3dRenderer::Slice3dRenderer(const Slice3dOptions& options)
     : context_(shared_context(options.context)), options_(options) {}
 
-const Program& Slice3dRenderer::program(bool mip, bool pre, bool shading, bool corrected_table, bool alpha_test) {
-  const int key = (mip ? 1 : 0) | (pre ? 2 : 0) | (shading ? 4 : 0) | (corrected_table ? 8 : 0) | (alpha_test ? 16 : 0);
-  auto it = programs_.find(key);
-  if (it == programs_.end()) {
-    auto flag = [](const char* name, bool on) { return std::string(name) + (on ? " 1" : " 0"); };
-    it = programs_
-             .emplace(key, build_program("slice3d.vert", "slice3d.frag",
-                                         {flag("HVR_MIP", mip), flag("HVR_PRE", pre), flag("HVR_SHADING", shading),
-                                          flag("HVR_CORRECTED_TABLE", corrected_table), flag("HVR_ALPHA_TEST", alpha_test)}))
-             .first;
-  }
-  return it->second;
-}
-
 namespace {
 
 // The polygon where the plane dot(x, n) = c cuts the box [lo, hi], as a triangle fan appended to
@@ -194,15 +180,13 @@ Image Slice3dRenderer::render(const View& view, FrameStats& stats) {
   const bool corrected = view.projection == Projection::kOrthographic && !options_.preclassified && !mip;
   const float k_frame = static_cast<float>(step / scene.reference_length);
   if (corrected && k_frame != corrected_k_) {
-    std::vector<glm::vec4> table = scene.transfer_function.lut(options_.tf_size);
-    for (auto& e : table) e.a = e.a >= 1.0f ? 1.0f : static_cast<float>(-std::expm1(k_frame * std::log1p(-double(e.a))));
-    glBindTexture(GL_TEXTURE_2D, corrected_transfer_function_.id());
-    glTexImage2D(GL_TEXTURE_2D, 0, GL_RGBA32F, options_.tf_size, 1, 0, GL_RGBA, GL_FLOAT, table.data());
-    set_texture_parameters(GL_TEXTURE_2D, GL_LINEAR);
-    check("slice3d: upload corrected transfer function");
+    upload_corrected_transfer_function(corrected_transfer_function_, scene.transfer_function, options_.tf_size, k_frame);
     corrected_k_ = k_frame;
   }
-  const GLuint p = program(mip, options_.preclassified, scene.shading.enabled, corrected, options_.alpha_test > 0.0f).id();
+  const GLuint p = programs_
+                       .get({{"HVR_MIP", mip}, {"HVR_PRE", options_.preclassified}, {"HVR_SHADING", scene.shading.enabled},
+                             {"HVR_CORRECTED_TABLE", corrected}, {"HVR_ALPHA_TEST", options_.alpha_test > 0.0f}})
+                       .id();
   glUseProgram(p);
   set_common_uniforms(p, view, scene, ValueMapping{value_scale_, value_offset_}, options_.tf_size, options_.alpha_test);
   glUniform1f(glGetUniformLocation(p, "u_step_over_reference"), static_cast<float>(step / scene.reference_length));

@@ -10,6 +10,7 @@
 #include "gl/context.h"
 #include "gl/framebuffer.h"
 #include "gl/objects.h"
+#include "gl/shaders.h"
 
 namespace hvr::gl {
 
@@ -44,10 +45,7 @@ class Slice3dRenderer final : public Renderer {
     glm::ivec3 lo, hi;
     Texture volume, gradient, classified;
   };
-  // The shader variant for (mip, pre-classified, shaded, corrected table, alpha test), built on
-  // first use.
-  const Program& program(bool mip, bool pre, bool shading, bool corrected_table, bool alpha_test);
-  std::map<int, Program> programs_;
+  ShaderVariants programs_{"slice3d.vert", "slice3d.frag"};
   Texture corrected_transfer_function_;    // rgb, 1 - (1 - a)^k for corrected_k_
   float corrected_k_ = -1.0f;
   std::vector<Brick> bricks_;

@@ -2,6 +2,8 @@
 // One fragment of an axis-aligned slice of one of the three 2D-texture stacks (003 §2). Between two
 // stored slices the value is interpolated from both neighbours (the multi-texture trick), so
 // intermediate slices keep the sampling distance along the rays constant for every view.
+// Variants as in slice3d.frag: HVR_MIP, HVR_SHADING, HVR_CORRECTED_TABLE (orthographic: the table
+// already holds 1 - (1 - a)^k for this frame's constant k).
 in vec3 v_world;
 uniform sampler2DArray u_stack;          // layers along u_axis
 uniform sampler2DArray u_gradient_stack;
@@ -45,16 +47,17 @@ void main() {
   if (!all(greaterThanEqual(v_world, u_brick_lo)) || !all(below_hi)) discard;
   vec3 p = v_world * u_index_from_world_scale + u_index_from_world_offset;  // this brick's index space
   float s = clamp(stack_sample(u_stack, p).r * u_value_scale + u_value_offset, 0.0, 1.0);
-  if (u_mode == 1) {
-    o_color = vec4(s, 0.0, 0.0, 1.0);
-    return;
-  }
+#if HVR_MIP
+  o_color = vec4(s, 0.0, 0.0, 1.0);
+  return;
+#endif
   vec4 c = texture(u_transfer_function, vec2((s * (u_tf_size - 1.0) + 0.5) / u_tf_size, 0.5));
   if (c.a <= u_alpha_test) discard;  // alpha-test culling (0: only transparent)
+#if HVR_SHADING || !HVR_CORRECTED_TABLE
   vec3 to_viewer = u_perspective == 1 ? normalize(u_eye - v_world) : -u_forward;
-  // Planes perpendicular to u_axis, u_spacing apart: a ray crosses them spacing / |cos| apart.
-  float k = u_spacing_over_reference / max(abs(to_viewer[u_axis]), 1e-6);
-  if (u_shading == 1) {
+#endif
+#if HVR_SHADING
+  {
     vec3 g = stack_sample(u_gradient_stack, p).xyz;
     float len = length(g);
     vec3 n = len > 1e-12 ? g / len : to_viewer;
@@ -64,6 +67,13 @@ void main() {
     float spec = diffuse > 0.0 ? pow(max(0.0, dot(n, h)), u_phong.w) : 0.0;
     c.rgb = c.rgb * (u_phong.x + u_phong.y * diffuse) + vec3(u_phong.z * spec);
   }
+#endif
+#if HVR_CORRECTED_TABLE
+  float alpha = c.a;
+#else
+  // Planes perpendicular to u_axis, u_spacing apart: a ray crosses them spacing / |cos| apart.
+  float k = u_spacing_over_reference / max(abs(to_viewer[u_axis]), 1e-6);
   float alpha = c.a >= 1.0 ? 1.0 : 1.0 - pow(1.0 - c.a, k);
+#endif
   o_color = vec4(c.rgb * alpha, alpha);
 }
