@@ -117,36 +117,36 @@ void Slice3dRenderer::prepare(const Scene& scene) {
   bricks_.clear();
   bricks_.reserve(brick_total);
   for (const BrickExtent& extent : grid_.extents) {
-        Brick brick;
-        brick.lo = extent.lo;
-        brick.hi = extent.hi;
-        const glm::ivec3 n = brick.hi - brick.lo + 1;
-        auto extract = [&](const auto* all) { return extract_block(all, d, extent); };
-        const std::string what = "slice3d: upload brick " + std::to_string(bricks_.size() + 1) + "/" + std::to_string(brick_total);
-        glBindTexture(GL_TEXTURE_3D, pre ? brick.classified.id() : brick.volume.id());
-        if (pre) {
-          const auto data = extract(classified.data());
-          glTexImage3D(GL_TEXTURE_3D, 0, GL_RGBA32F, n.x, n.y, n.z, 0, GL_RGBA, GL_FLOAT, data.data());
-        } else if (floats) {
-          const auto data = extract(normalised.data());
-          glTexImage3D(GL_TEXTURE_3D, 0, GL_R32F, n.x, n.y, n.z, 0, GL_RED, GL_FLOAT, data.data());
-        } else if (volume.type() == ScalarType::kUint8) {
-          const auto data = extract(volume.values<std::uint8_t>().data());
-          glTexImage3D(GL_TEXTURE_3D, 0, GL_R8, n.x, n.y, n.z, 0, GL_RED, GL_UNSIGNED_BYTE, data.data());
-        } else {
-          const auto data = extract(volume.values<std::uint16_t>().data());
-          glTexImage3D(GL_TEXTURE_3D, 0, GL_R16, n.x, n.y, n.z, 0, GL_RED, GL_UNSIGNED_SHORT, data.data());
-        }
-        set_texture_parameters(GL_TEXTURE_3D, GL_LINEAR);
-        check(what);
-        if (scene.shading.enabled) {  // the gradient texture exists only when something is shaded
-          const auto g = extract(gradients.data());
-          glBindTexture(GL_TEXTURE_3D, brick.gradient.id());
-          glTexImage3D(GL_TEXTURE_3D, 0, GL_RGB32F, n.x, n.y, n.z, 0, GL_RGB, GL_FLOAT, g.data());
-          set_texture_parameters(GL_TEXTURE_3D, GL_LINEAR);
-          check(what + " gradients");
-        }
-        bricks_.push_back(std::move(brick));
+    Brick brick;
+    brick.lo = extent.lo;
+    brick.hi = extent.hi;
+    const glm::ivec3 n = brick.hi - brick.lo + 1;
+    auto extract = [&](const auto* all) { return extract_block(all, d, extent); };
+    const std::string what = "slice3d: upload brick " + std::to_string(bricks_.size() + 1) + "/" + std::to_string(brick_total);
+    glBindTexture(GL_TEXTURE_3D, pre ? brick.classified.id() : brick.volume.id());
+    if (pre) {
+      const auto data = extract(classified.data());
+      glTexImage3D(GL_TEXTURE_3D, 0, GL_RGBA32F, n.x, n.y, n.z, 0, GL_RGBA, GL_FLOAT, data.data());
+    } else if (floats) {
+      const auto data = extract(normalised.data());
+      glTexImage3D(GL_TEXTURE_3D, 0, GL_R32F, n.x, n.y, n.z, 0, GL_RED, GL_FLOAT, data.data());
+    } else if (volume.type() == ScalarType::kUint8) {
+      const auto data = extract(volume.values<std::uint8_t>().data());
+      glTexImage3D(GL_TEXTURE_3D, 0, GL_R8, n.x, n.y, n.z, 0, GL_RED, GL_UNSIGNED_BYTE, data.data());
+    } else {
+      const auto data = extract(volume.values<std::uint16_t>().data());
+      glTexImage3D(GL_TEXTURE_3D, 0, GL_R16, n.x, n.y, n.z, 0, GL_RED, GL_UNSIGNED_SHORT, data.data());
+    }
+    set_texture_parameters(GL_TEXTURE_3D, GL_LINEAR);
+    check(what);
+    if (scene.shading.enabled) {  // the gradient texture exists only when something is shaded
+      const auto g = extract(gradients.data());
+      glBindTexture(GL_TEXTURE_3D, brick.gradient.id());
+      glTexImage3D(GL_TEXTURE_3D, 0, GL_RGB32F, n.x, n.y, n.z, 0, GL_RGB, GL_FLOAT, g.data());
+      set_texture_parameters(GL_TEXTURE_3D, GL_LINEAR);
+      check(what + " gradients");
+    }
+    bricks_.push_back(std::move(brick));
   }
   upload_transfer_function(transfer_function_, scene.transfer_function, options_.tf_size);
 }
@@ -163,13 +163,6 @@ Image Slice3dRenderer::render(const View& view, FrameStats& stats) {
   // Planes perpendicular to the view axis at distance t = k * step from the eye (plane).
   const double diameter = glm::length(hi - lo);
   const double step = options_.slices > 0 ? diameter / options_.slices : options_.step * scene.reference_length;
-  double d_min = 1e300, d_max = -1e300;
-  for (int c = 0; c < 8; ++c) {
-    const glm::dvec3 p((c & 1) ? hi.x : lo.x, (c & 2) ? hi.y : lo.y, (c & 4) ? hi.z : lo.z);
-    const double d = glm::dot(p - view.eye, view.forward);
-    d_min = std::min(d_min, d);
-    d_max = std::max(d_max, d);
-  }
   OffscreenTarget target(view.width, view.height, scene.mode == Mode::kMip ? Precision::kRgba32f : options_.accumulation);
   target.bind();
   const bool mip = scene.mode == Mode::kMip;
@@ -208,36 +201,36 @@ Image Slice3dRenderer::render(const View& view, FrameStats& stats) {
   glBeginQuery(GL_SAMPLES_PASSED, fragments.id());
   std::vector<float> vertices;
   for (const std::size_t index : visibility_order(grid_, view, volume)) {
-        const Brick& brick = bricks_[index];
-        const BrickBoxes boxes = brick_boxes(volume, grid_.extents[index]);
-        const glm::dvec3 blo = boxes.lo, clo = boxes.cut_lo, chi = boxes.cut_hi;
-        set_brick_uniforms(p, volume, grid_.extents[index]);
-        double b_min = 1e300, b_max = -1e300;
-        for (int c = 0; c < 8; ++c) {
-          const glm::dvec3 q((c & 1) ? chi.x : clo.x, (c & 2) ? chi.y : clo.y, (c & 4) ? chi.z : clo.z);
-          const double dq = glm::dot(q - view.eye, view.forward);
-          b_min = std::min(b_min, dq);
-          b_max = std::max(b_max, dq);
-        }
-        vertices.clear();
-        for (double k = std::floor(b_max / step); k * step >= b_min; k -= 1.0)  // back to front
-          append_slice(clo, chi, view.forward, e0 + k * step, view.right, view.up, vertices);
-        if (vertices.empty()) continue;
-        // World -> this brick's texture coordinates: voxel centres on texel centres.
-        const glm::dvec3 n(brick.hi - brick.lo + 1);
-        const glm::dvec3 scale = 1.0 / (volume.spacing() * n);
-        const glm::dvec3 offset = (-(blo) / volume.spacing() + 0.5) / n;
-        glUniform3f(glGetUniformLocation(p, "u_texture_from_world_scale"), float(scale.x), float(scale.y), float(scale.z));
-        glUniform3f(glGetUniformLocation(p, "u_texture_from_world_offset"), float(offset.x), float(offset.y), float(offset.z));
-        glActiveTexture(GL_TEXTURE0);
-        glBindTexture(GL_TEXTURE_3D, brick.volume.id());
-        glActiveTexture(GL_TEXTURE2);
-        glBindTexture(GL_TEXTURE_3D, brick.gradient.id());
-        glActiveTexture(GL_TEXTURE3);
-        glBindTexture(GL_TEXTURE_3D, brick.classified.id());
-        glBufferData(GL_ARRAY_BUFFER, static_cast<GLsizeiptr>(vertices.size() * sizeof(float)), vertices.data(), GL_STREAM_DRAW);
-        glDrawArrays(GL_TRIANGLES, 0, static_cast<GLsizei>(vertices.size() / 3));
-        triangles += vertices.size() / 9;
+    const Brick& brick = bricks_[index];
+    const BrickBoxes boxes = brick_boxes(volume, grid_.extents[index]);
+    const glm::dvec3 blo = boxes.lo, clo = boxes.cut_lo, chi = boxes.cut_hi;
+    set_brick_uniforms(p, volume, grid_.extents[index]);
+    double b_min = 1e300, b_max = -1e300;
+    for (int c = 0; c < 8; ++c) {
+      const glm::dvec3 q((c & 1) ? chi.x : clo.x, (c & 2) ? chi.y : clo.y, (c & 4) ? chi.z : clo.z);
+      const double dq = glm::dot(q - view.eye, view.forward);
+      b_min = std::min(b_min, dq);
+      b_max = std::max(b_max, dq);
+    }
+    vertices.clear();
+    for (double k = std::floor(b_max / step); k * step >= b_min; k -= 1.0)  // back to front
+      append_slice(clo, chi, view.forward, e0 + k * step, view.right, view.up, vertices);
+    if (vertices.empty()) continue;
+    // World -> this brick's texture coordinates: voxel centres on texel centres.
+    const glm::dvec3 n(brick.hi - brick.lo + 1);
+    const glm::dvec3 scale = 1.0 / (volume.spacing() * n);
+    const glm::dvec3 offset = (-(blo) / volume.spacing() + 0.5) / n;
+    glUniform3f(glGetUniformLocation(p, "u_texture_from_world_scale"), float(scale.x), float(scale.y), float(scale.z));
+    glUniform3f(glGetUniformLocation(p, "u_texture_from_world_offset"), float(offset.x), float(offset.y), float(offset.z));
+    glActiveTexture(GL_TEXTURE0);
+    glBindTexture(GL_TEXTURE_3D, brick.volume.id());
+    glActiveTexture(GL_TEXTURE2);
+    glBindTexture(GL_TEXTURE_3D, brick.gradient.id());
+    glActiveTexture(GL_TEXTURE3);
+    glBindTexture(GL_TEXTURE_3D, brick.classified.id());
+    glBufferData(GL_ARRAY_BUFFER, static_cast<GLsizeiptr>(vertices.size() * sizeof(float)), vertices.data(), GL_STREAM_DRAW);
+    glDrawArrays(GL_TRIANGLES, 0, static_cast<GLsizei>(vertices.size() / 3));
+    triangles += vertices.size() / 9;
   }
   glEndQuery(GL_SAMPLES_PASSED);
   glFinish();

@@ -136,13 +136,7 @@ namespace {
 // 2 LSB shaded, both projections.
 TEST(Slice3d, BrickedMatchesUnbricked) {
   if (auto why = context_missing("auto"); !why.empty()) GTEST_SKIP() << why;
-  const glm::ivec3 dims(100, 90, 70);
-  const glm::dvec3 spacing = 2.0 / glm::dvec3(dims - 1);
-  Volume v(dims, ScalarType::kFloat32, spacing, glm::dvec3(-1.0));
-  for (int k = 0; k < dims.z; ++k)
-    for (int j = 0; j < dims.y; ++j)
-      for (int i = 0; i < dims.x; ++i)
-        v.set_value(v.index(i, j, k), phantoms::marschner_lobb(glm::dvec3(-1.0) + glm::dvec3(i, j, k) * spacing));
+  const Volume v = test::marschner_lobb_grid(glm::ivec3(100, 90, 70));
   for (bool shaded : {false, true})
     for (Projection projection : {Projection::kOrthographic, Projection::kPerspective}) {
       Scene scene = test::scene_for(Volume(v), 96, 96);

@@ -60,4 +60,16 @@ inline Split split_error(const Image& a, const Image& ref) {
   return {std::sqrt(sum / (4.0 * ref.width() * ref.height())), worst};
 }
 
+// Marschner–Lobb sampled on a non-cubic grid spanning [-1, 1]^3 (anisotropic spacing): the
+// HARD-CASES #9 bricking volume.
+inline Volume marschner_lobb_grid(glm::ivec3 dims) {
+  const glm::dvec3 spacing = 2.0 / glm::dvec3(dims - 1);
+  Volume v(dims, ScalarType::kFloat32, spacing, glm::dvec3(-1.0));
+  for (int k = 0; k < dims.z; ++k)
+    for (int j = 0; j < dims.y; ++j)
+      for (int i = 0; i < dims.x; ++i)
+        v.set_value(v.index(i, j, k), phantoms::marschner_lobb(glm::dvec3(-1.0) + glm::dvec3(i, j, k) * spacing));
+  return v;
+}
+
 }  // namespace hvr::test
