@@ -1,6 +1,6 @@
 #!/usr/bin/env bash
 # hvr developer entry point: installs what the build needs (Debian packages), builds into build/,
-# and runs the main jobs.  Usage: ./dev.sh [build|test|demo|bench|peers|clean]
+# and runs the main jobs.  Usage: ./dev.sh [build|test|demo|bench|peers|peers-gpu|clean]
 set -euo pipefail
 cd "$(dirname "${BASH_SOURCE[0]}")"
 
@@ -57,6 +57,10 @@ case "${1:-build}" in
     build
     install_missing python3 python3-vtk9 python3-numpy xvfb xauth
     xvfb-run -a python3 bench/peers/vtk_raycast_peer.py --hvr ./build/app/hvr "${@:2}" ;;
+  peers-gpu)
+    build
+    install_missing python3 python3-vtk9 python3-numpy xvfb xauth
+    xvfb-run -a python3 bench/peers/vtk_gpu_peer.py --hvr ./build/app/hvr "${@:2}" ;;
   clean) rm -rf build demo-out ;;
-  *) echo "usage: ./dev.sh [build|test|demo|bench|peers|clean]" >&2; exit 2 ;;
+  *) echo "usage: ./dev.sh [build|test|demo|bench|peers|peers-gpu|clean]" >&2; exit 2 ;;
 esac
