@@ -1,6 +1,7 @@
 // Offscreen render targets with a chosen accumulation precision, read back into core's Image.
 #pragma once
 
+#include <optional>
 #include <string_view>
 
 #include "core/image.h"
@@ -20,6 +21,7 @@ class OffscreenTarget {
   Image read() const;
   int width() const { return width_; }
   int height() const { return height_; }
+  Precision precision() const { return precision_; }
 
  private:
   int width_, height_;
@@ -27,6 +29,20 @@ class OffscreenTarget {
   Framebuffer framebuffer_;
   Texture color_;
   Renderbuffer depth_stencil_;
+};
+
+// The target a renderer draws into, kept across frames and made anew only when the size or the
+// precision changes.
+class TargetCache {
+ public:
+  OffscreenTarget& get(int width, int height, Precision precision) {
+    if (!target_ || target_->width() != width || target_->height() != height || target_->precision() != precision)
+      target_.emplace(width, height, precision);
+    return *target_;
+  }
+
+ private:
+  std::optional<OffscreenTarget> target_;
 };
 
 }  // namespace hvr::gl

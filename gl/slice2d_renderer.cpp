@@ -145,7 +145,7 @@ Image Slice2dRenderer::render(const View& view, FrameStats& stats) {
   const bool far_is_high = view.projection == Projection::kOrthographic ? view.forward[axis] > 0
                                                                         : view.eye[axis] < 0.5 * (lo[axis] + hi[axis]);
   const bool mip = scene.mode == Mode::kMip;
-  OffscreenTarget target(view.width, view.height, mip ? Precision::kRgba32f : options_.accumulation);
+  OffscreenTarget& target = targets_.get(view.width, view.height, mip ? Precision::kRgba32f : options_.accumulation);
   target.bind();
   begin_compositing(mip, scene.background);
   // Orthographic: every fragment's segment has the same length, so the correction goes into the table.

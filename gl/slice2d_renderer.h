@@ -47,6 +47,7 @@ class Slice2dRenderer final : public Renderer {
   BrickGrid grid_;
   std::vector<Brick> bricks_;
   Texture transfer_function_;
+  TargetCache targets_;
   VertexArray vertex_array_;
   Buffer vertices_;
   float value_scale_ = 1.0f, value_offset_ = 0.0f;

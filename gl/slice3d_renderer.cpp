@@ -163,7 +163,8 @@ Image Slice3dRenderer::render(const View& view, FrameStats& stats) {
   // Planes perpendicular to the view axis at distance t = k * step from the eye (plane).
   const double diameter = glm::length(hi - lo);
   const double step = options_.slices > 0 ? diameter / options_.slices : options_.step * scene.reference_length;
-  OffscreenTarget target(view.width, view.height, scene.mode == Mode::kMip ? Precision::kRgba32f : options_.accumulation);
+  OffscreenTarget& target =
+      targets_.get(view.width, view.height, scene.mode == Mode::kMip ? Precision::kRgba32f : options_.accumulation);
   target.bind();
   const bool mip = scene.mode == Mode::kMip;
   begin_compositing(mip, scene.background);

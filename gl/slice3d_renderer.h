@@ -51,6 +51,7 @@ class Slice3dRenderer final : public Renderer {
   std::vector<Brick> bricks_;
   BrickGrid grid_;
   Texture transfer_function_;
+  TargetCache targets_;
   VertexArray vertex_array_;
   Buffer vertices_;
   float value_scale_ = 1.0f, value_offset_ = 0.0f;
