@@ -19,7 +19,6 @@ sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 import vtk_raycast_peer  # noqa: E402,F401
 
 import argparse  # noqa: E402
-import hashlib  # noqa: E402
 import json  # noqa: E402
 import shutil  # noqa: E402
 import subprocess  # noqa: E402
@@ -30,7 +29,7 @@ import numpy as np  # noqa: E402
 import vtk  # noqa: E402
 
 from vtk_raycast_peer import (VtkPeer, cpu_model, errors, load_hvr_image, marschner_lobb, median,  # noqa: E402
-                              run_hvr, save_png)
+                              private_hvr_copy, run_hvr, save_png)
 
 BAND_PX = 4.0  # the silhouette band: pixels within this distance of the projected box's outline
 
@@ -186,13 +185,7 @@ def main():
     workdir = args.keep or tempfile.mkdtemp(prefix="hvr-gpu-peer-")
     os.makedirs(workdir, exist_ok=True)
     try:
-        # Run a private copy of the binary, so a rebuild during the run cannot mix two versions.
-        hvr_copy = os.path.join(workdir, "hvr-under-test")
-        shutil.copy2(hvr, hvr_copy)
-        with open(hvr_copy, "rb") as f:
-            hvr_sha = hashlib.sha256(f.read()).hexdigest()[:16]
-        hvr_mtime = time.strftime("%Y-%m-%d %H:%M:%S", time.localtime(os.path.getmtime(hvr)))
-        hvr = hvr_copy
+        hvr, hvr_sha, hvr_mtime = private_hvr_copy(hvr, workdir)
         p = subprocess.run([hvr, "info", "--gl"], stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
         hvr_gl_info = p.stdout.strip()
 

@@ -312,6 +312,18 @@ class VtkPeer:
 # ---------------------------------------------------------------------------------------------
 
 
+def private_hvr_copy(hvr, workdir):
+    """Copies the hvr binary into workdir and returns (copy, sha256 prefix, build time), so that a
+    rebuild during the run cannot mix two versions."""
+    import hashlib
+    hvr_copy = os.path.join(workdir, "hvr-under-test")
+    shutil.copy2(hvr, hvr_copy)
+    with open(hvr_copy, "rb") as f:
+        sha = hashlib.sha256(f.read()).hexdigest()[:16]
+    built = time.strftime("%Y-%m-%d %H:%M:%S", time.localtime(os.path.getmtime(hvr)))
+    return hvr_copy, sha, built
+
+
 def median(v):
     s = sorted(v)
     n = len(s)
@@ -362,14 +374,7 @@ def main():
     workdir = args.keep or tempfile.mkdtemp(prefix="hvr-peer-")
     os.makedirs(workdir, exist_ok=True)
     try:
-        # Run a private copy of the binary, so a rebuild during the run cannot mix two versions.
-        import hashlib
-        hvr_copy = os.path.join(workdir, "hvr-under-test")
-        shutil.copy2(hvr, hvr_copy)
-        with open(hvr_copy, "rb") as f:
-            hvr_sha = hashlib.sha256(f.read()).hexdigest()[:16]
-        hvr_mtime = time.strftime("%Y-%m-%d %H:%M:%S", time.localtime(os.path.getmtime(hvr)))
-        hvr = hvr_copy
+        hvr, hvr_sha, hvr_mtime = private_hvr_copy(hvr, workdir)
         # hvr reference (fine step, no shortcuts).
         ref_path = os.path.join(workdir, "hvr_ref_step%g.tif" % args.ref_step)
         ref_stats = run_hvr(hvr, base_sets + ["method.step=%g" % args.ref_step], ref_path, 1, args.threads)

@@ -302,8 +302,8 @@ TEST(VolumeIo, RejectsTruncatedNifti) {
   write_file(dir / "short.nii", file.bytes());
   expect_rejected(dir / "short.nii", "header says 2x3x4 int16 = 48 bytes, file holds 40");
   // Shorter than the header itself.
-  write_file(dir / "stub.nii", file.bytes().substr(0, 200));
-  expect_rejected(dir / "stub.nii", "not a NIfTI-1 file");
+  write_file(dir / "short.nii", file.bytes().substr(0, 200));
+  expect_rejected(dir / "short.nii", "not a NIfTI-1 file");
 }
 
 TEST(VolumeIo, RejectsTruncatedNiftiGz) {
