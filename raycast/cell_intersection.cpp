@@ -80,4 +80,12 @@ std::optional<double> first_state_change(const Cubic& f, double tau_end, bool st
   return std::nullopt;
 }
 
+double cubic_maximum(const Cubic& f, double tau_end) {
+  double m = std::max(f(0.0), f(tau_end));
+  double roots[2];
+  const int r = quadratic_roots(3.0 * f.c3, 2.0 * f.c2, f.c1, 0.0, tau_end, roots);
+  for (int i = 0; i < r; ++i) m = std::max(m, f(roots[i]));
+  return m;
+}
+
 }  // namespace hvr::raycast

@@ -30,4 +30,7 @@ inline bool inside_iso(double s, double iso) { return s >= iso; }
 // state holds over the whole interval.
 std::optional<double> first_state_change(const Cubic& f, double tau_end, bool start_inside);
 
+// The largest value of f on [0, tau_end]: at an end or at a root of f' (exact for the cubic).
+double cubic_maximum(const Cubic& f, double tau_end);
+
 }  // namespace hvr::raycast

@@ -106,10 +106,14 @@ template <class Field>
 glm::vec4 march_dvr(const Field& field, const TransferFunction& tf, const IndexRay& ray, Span span,
                     const MarchSettings& s, std::uint64_t& samples);
 
-// Maximum of the normalised scalar at the same lattice samples (plus the span's ends).
+// Maximum of the normalised scalar at the same lattice samples (plus the span's ends); the
+// continuous field's MIP (the grid's is exact per cell, max_intensity_grid).
 template <class Field>
 float march_mip(const Field& field, const IndexRay& ray, Span span, const MarchSettings& s,
                 std::uint64_t& samples);
+
+// The largest normalised scalar along the ray, exact per trilinear cell (-1 for an empty span).
+float max_intensity_grid(const GridField& field, const IndexRay& ray, Span span, std::uint64_t& cells);
 
 // First change of inside-ness (s >= iso) along the ray; exact per trilinear cell on a grid.
 std::optional<double> first_hit_grid(const GridField& field, const IndexRay& ray, Span span, float iso,

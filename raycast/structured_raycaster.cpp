@@ -107,9 +107,14 @@ glm::vec3 AnalyticFieldSampler::gradient(const glm::dvec3& p) const {
 
 // ---- iso-surfaces ----
 
-std::optional<double> first_hit_grid(const GridField& field, const IndexRay& ray, Span span, float iso,
-                                     std::uint64_t& cells) {
-  if (span.empty()) return std::nullopt;
+namespace {
+
+// Walks the trilinear cells the ray crosses inside `span` (3-D DDA in index space; ties step x,
+// then y, then z, so the walk is deterministic). For each cell with a segment of positive length,
+// visit(cell, t0, t1) is called; it returns false to stop the walk.
+template <class Visit>
+void walk_cells(const GridField& field, const IndexRay& ray, Span span, Visit&& visit) {
+  if (span.empty()) return;
   const glm::ivec3 dims = field.dims();
   const glm::dvec3 p_in = ray.origin + span.t_in * ray.direction;
   glm::ivec3 cell;
@@ -122,30 +127,54 @@ std::optional<double> first_hit_grid(const GridField& field, const IndexRay& ray
     else if (d < 0) { step[a] = -1; t_max[a] = (cell[a] - ray.origin[a]) / d; t_delta[a] = -1.0 / d; }
     else { step[a] = 0; t_max[a] = std::numeric_limits<double>::infinity(); t_delta[a] = t_max[a]; }
   }
-  CellCorners v;
-  const bool start_inside = inside_iso(field.sample(p_in), iso);
   double t0 = span.t_in;
   const int max_cells = dims.x + dims.y + dims.z + 3;
   for (int n = 0; n < max_cells && t0 < span.t_out; ++n) {
     const double t1 = std::min({t_max.x, t_max.y, t_max.z, span.t_out});
-    if (t1 > t0) {
-      ++cells;
-      field.corners(cell, v);
-      for (double& c : v) c -= iso;
-      const glm::dvec3 local = ray.origin + t0 * ray.direction - glm::dvec3(cell);
-      const Cubic f = ray_cubic(v, local, ray.direction);
-      if (auto tau = first_state_change(f, t1 - t0, start_inside)) return t0 + *tau;
-    }
+    if (t1 > t0 && !visit(cell, t0, t1)) return;
     t0 = std::max(t0, t1);
-    // Step the axis whose boundary comes first (ties: x, then y, then z; deterministic).
     int a = 0;
     if (t_max.y < t_max[a]) a = 1;
     if (t_max.z < t_max[a]) a = 2;
     cell[a] += step[a];
-    if (cell[a] < 0 || cell[a] > dims[a] - 2) break;
+    if (cell[a] < 0 || cell[a] > dims[a] - 2) return;
     t_max[a] += t_delta[a];
   }
-  return std::nullopt;
+}
+
+}  // namespace
+
+std::optional<double> first_hit_grid(const GridField& field, const IndexRay& ray, Span span, float iso,
+                                     std::uint64_t& cells) {
+  if (span.empty()) return std::nullopt;
+  const bool start_inside = inside_iso(field.sample(ray.origin + span.t_in * ray.direction), iso);
+  std::optional<double> hit;
+  CellCorners v;
+  walk_cells(field, ray, span, [&](const glm::ivec3& cell, double t0, double t1) {
+    ++cells;
+    field.corners(cell, v);
+    for (double& c : v) c -= iso;
+    const glm::dvec3 local = ray.origin + t0 * ray.direction - glm::dvec3(cell);
+    if (auto tau = first_state_change(ray_cubic(v, local, ray.direction), t1 - t0, start_inside)) {
+      hit = t0 + *tau;
+      return false;
+    }
+    return true;
+  });
+  return hit;
+}
+
+float max_intensity_grid(const GridField& field, const IndexRay& ray, Span span, std::uint64_t& cells) {
+  double m = -1.0;
+  CellCorners v;
+  walk_cells(field, ray, span, [&](const glm::ivec3& cell, double t0, double t1) {
+    ++cells;
+    field.corners(cell, v);
+    const glm::dvec3 local = ray.origin + t0 * ray.direction - glm::dvec3(cell);
+    m = std::max(m, cubic_maximum(ray_cubic(v, local, ray.direction), t1 - t0));
+    return true;
+  });
+  return static_cast<float>(m);
 }
 
 std::optional<double> first_hit_analytic(const AnalyticFieldSampler& field, const IndexRay& ray, Span span,
@@ -229,7 +258,9 @@ glm::vec4 StructuredRaycaster::trace(const Field& field, const View& view, int x
       c = march_dvr(field, scene_->transfer_function, ray, span, settings_, work);
       break;
     case Mode::kMip: {
-      const float m = march_mip(field, ray, span, settings_, work);
+      float m;
+      if constexpr (std::is_same_v<Field, GridField>) m = max_intensity_grid(field, ray, span, work);
+      else m = march_mip(field, ray, span, settings_, work);
       if (m >= 0.0f) {
         const glm::vec4 tf = scene_->transfer_function.evaluate(m);
         c = glm::vec4(glm::vec3(tf) * tf.a, tf.a);
@@ -278,8 +309,8 @@ Image StructuredRaycaster::render(const View& view, FrameStats& stats) {
       for (int x = x0; x < x1; ++x)
         image.at(x, y) = analytic_ ? trace(*continuous_, view, x, y, work) : trace(*grid_, view, x, y, work);
   }
-  // Grid iso-surfaces count the cells they solved; everything else counts samples.
-  if (scene_->mode == Mode::kIso && !analytic_) stats.voxels += work; else stats.samples += work;
+  // Grid iso-surfaces and MIP count the cells they solved; everything else counts samples.
+  if (scene_->mode != Mode::kDvr && !analytic_) stats.voxels += work; else stats.samples += work;
   stats.phases_ms.emplace_back(
       "rays", std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - start).count());
   return image;

@@ -110,3 +110,25 @@ TEST(CellIntersection, HandlesConstructedTraps) {
 
 }  // namespace
 }  // namespace hvr::raycast
+
+namespace hvr::raycast {
+namespace {
+
+// The exact cubic maximum is never below dense sampling and never above the true maximum by more
+// than rounding.
+TEST(CellIntersection, CubicMaximumMatchesDenseSampling) {
+  std::mt19937_64 rng(5);
+  std::uniform_real_distribution<double> u(-1.0, 1.0);
+  for (int n = 0; n < 20000; ++n) {
+    const Cubic f{u(rng), u(rng), u(rng), u(rng)};
+    const double end = 0.5 + 0.5 * (u(rng) + 1.0);
+    double sampled = -1e300;
+    for (int i = 0; i <= 4096; ++i) sampled = std::max(sampled, f(end * i / 4096.0));
+    const double exact = cubic_maximum(f, end);
+    EXPECT_GE(exact, sampled - 1e-12) << n;
+    EXPECT_LE(exact, sampled + 1e-5) << n;  // dense sampling misses the peak by O(h^2)
+  }
+}
+
+}  // namespace
+}  // namespace hvr::raycast

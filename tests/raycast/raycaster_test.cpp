@@ -255,3 +255,36 @@ TEST(Raycast, NonFiniteVoxelsFollowTheSanitisingPolicy) {
 
 }  // namespace
 }  // namespace hvr
+
+namespace hvr {
+namespace {
+
+// MIP on the grid is exact per trilinear cell: a ridge s = 1 on the plane x = 2 (0 one voxel
+// away), seen obliquely, gives every ray crossing the plane inside the domain exactly the class
+// of s = 1, where samples every 0.25 voxels would land beside the peak.
+TEST(Raycast, MipIsExactPerCell) {
+  Volume v(glm::ivec3(5, 5, 5), ScalarType::kFloat32);
+  for (int k = 0; k < 5; ++k)
+    for (int j = 0; j < 5; ++j) v.set_value(v.index(2, j, k), 1.0);
+  Scene scene = scene_for(std::move(v), 40, 40);
+  scene.mode = Mode::kMip;
+  scene.transfer_function = TransferFunction({{0.0, {1, 1, 1, 0}}, {1.0, {1, 1, 1, 1}}});
+  scene.camera.azimuth_deg = 60.0;
+  scene.camera.elevation_deg = 10.0;
+  const Image image = render(scene, "raycast");
+  const View view = scene.view();
+  int crossing = 0;
+  for (int y = 0; y < 40; ++y)
+    for (int x = 0; x < 40; ++x) {
+      const Ray r = view.pixel_ray(x + 0.5, y + 0.5);
+      if (r.direction.x == 0.0) continue;
+      const glm::dvec3 p = r.origin + ((2.0 - r.origin.x) / r.direction.x) * r.direction;  // on x = 2
+      if (p.y < 0.05 || p.y > 3.95 || p.z < 0.05 || p.z > 3.95) continue;
+      ++crossing;
+      EXPECT_NEAR(image.at(x, y).a, 1.0f, 1e-6f) << x << "," << y;
+    }
+  EXPECT_GT(crossing, 200);
+}
+
+}  // namespace
+}  // namespace hvr
