@@ -29,6 +29,24 @@ void end_compositing() {
   glBlendEquation(GL_FUNC_ADD);
 }
 
+Image finish_frame(const Query& fragments, const OffscreenTarget& target, const Scene& scene,
+                   std::chrono::steady_clock::time_point start, const std::string& operation, FrameStats& stats) {
+  glEndQuery(GL_SAMPLES_PASSED);
+  glFinish();
+  GLuint64 fragment_count = 0;
+  glGetQueryObjectui64v(fragments.id(), GL_QUERY_RESULT, &fragment_count);
+  stats.fragments += fragment_count;
+  check(operation);
+  const auto drawn = std::chrono::steady_clock::now();
+  Image image = target.read();
+  end_compositing();
+  if (scene.mode == Mode::kMip) classify_mip(image, scene);
+  const auto done = std::chrono::steady_clock::now();
+  stats.phases_ms.emplace_back("slices", std::chrono::duration<double, std::milli>(drawn - start).count());
+  stats.phases_ms.emplace_back("readback", std::chrono::duration<double, std::milli>(done - drawn).count());
+  return image;
+}
+
 glm::vec3 light_to_world(const View& view, const Shading& shading) {
   const glm::vec3 l = shading.light_direction_view;
   const glm::vec3 travel = glm::vec3(view.right) * l.x + glm::vec3(view.up) * l.y - glm::vec3(view.forward) * l.z;

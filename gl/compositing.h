@@ -2,11 +2,16 @@
 // uploading a voxel block as a texture, and classifying a read-back MIP image.
 #pragma once
 
+#include <chrono>
+#include <string>
+
 #include <glm/glm.hpp>
 
 #include "core/camera.h"
 #include "core/image.h"
 #include "core/scene.h"
+#include "core/renderer.h"
+#include "gl/framebuffer.h"
 #include "gl/objects.h"
 
 namespace hvr::gl {
@@ -15,6 +20,12 @@ namespace hvr::gl {
 // otherwise back-to-front "over" on associated colour from the scene's background.
 void begin_compositing(bool mip, const glm::vec4& background);
 void end_compositing();
+
+// Ends a slicing frame: stops the fragment query, waits for the draw, checks for GL errors
+// (naming `operation`), reads the target back, classifies a MIP, and records fragments and the
+// "slices" / "readback" phases in `stats`.
+Image finish_frame(const Query& fragments, const OffscreenTarget& target, const Scene& scene,
+                   std::chrono::steady_clock::time_point start, const std::string& operation, FrameStats& stats);
 
 // The unit direction toward the light, world space, for a light fixed in view space.
 glm::vec3 light_to_world(const View& view, const Shading& shading);

@@ -206,21 +206,9 @@ Image Slice2dRenderer::render(const View& view, FrameStats& stats) {
     glBufferData(GL_ARRAY_BUFFER, static_cast<GLsizeiptr>(vertices.size() * sizeof(float)), vertices.data(), GL_STREAM_DRAW);
     glDrawArrays(GL_TRIANGLES, 0, static_cast<GLsizei>(vertices.size() / 3));
   }
-  glEndQuery(GL_SAMPLES_PASSED);
-  glFinish();
-  GLuint64 fragment_count = 0;
-  glGetQueryObjectui64v(fragments.id(), GL_QUERY_RESULT, &fragment_count);
-  stats.fragments += fragment_count;
-  check("slice2d: draw " + std::to_string(planes) + " slices of stack " + std::string(1, "xyz"[axis]) + " in " +
-        std::to_string(bricks_.size()) + " bricks");
-  const auto drawn = std::chrono::steady_clock::now();
-  Image image = target.read();
-  end_compositing();
-  if (mip) classify_mip(image, scene);
-  const auto done = std::chrono::steady_clock::now();
-  stats.phases_ms.emplace_back("slices", std::chrono::duration<double, std::milli>(drawn - start).count());
-  stats.phases_ms.emplace_back("readback", std::chrono::duration<double, std::milli>(done - drawn).count());
-  return image;
+  return finish_frame(fragments, target, scene, start,
+                      "slice2d: draw " + std::to_string(planes) + " slices of stack " + std::string(1, "xyz"[axis]) + " in " +
+                          std::to_string(bricks_.size()) + " bricks", stats);
 }
 
 void register_methods_2d() {
