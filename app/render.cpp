@@ -53,6 +53,8 @@ void add_render_command(CLI::App& app) {
                           {"phases_ms", phases},
                           {"samples", r.stats.samples},
                           {"voxels", r.stats.voxels},
+                          {"rays", r.stats.rays},
+                          {"fragments", r.stats.fragments},
                           {"width", v.width},
                           {"height", v.height},
                           {"view", {{"eye", {v.eye.x, v.eye.y, v.eye.z}},

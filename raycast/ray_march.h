@@ -32,6 +32,10 @@ struct IndexRay {
 struct Span {
   double t_in = 0.0, t_out = -1.0;
   bool empty() const { return !(t_out > t_in); }
+  static Span everything() {
+    return {-std::numeric_limits<double>::infinity(), std::numeric_limits<double>::infinity()};
+  }
+  bool contains(double t) const { return t >= t_in && t <= t_out; }
 };
 Span clip_to_box(const IndexRay& ray, const glm::dvec3& hi, double t_min);
 
@@ -102,9 +106,11 @@ glm::vec3 shade(const glm::vec3& color, const glm::vec3& gradient, const glm::ve
 // Front-to-back emission-absorption along the ray over [span.t_in, span.t_out], samples on the
 // lattice t = k * step (k integer), each weighted by the length of its share of the span (the
 // first and last absorb the partial ends, so a homogeneous chord integrates exactly).
+// Only the samples whose t lies in `active` are taken (space leaping, 003 §3.2): the others are
+// known to be transparent, so the lattice, the weights and the result are the full ray's.
 template <class Field>
 glm::vec4 march_dvr(const Field& field, const TransferFunction& tf, const IndexRay& ray, Span span,
-                    const MarchSettings& s, std::uint64_t& samples);
+                    const MarchSettings& s, std::uint64_t& samples, Span active = Span::everything());
 
 // Maximum of the normalised scalar at the same lattice samples (plus the span's ends); the
 // continuous field's MIP (the grid's is exact per cell, max_intensity_grid).
@@ -116,8 +122,10 @@ float march_mip(const Field& field, const IndexRay& ray, Span span, const MarchS
 float max_intensity_grid(const GridField& field, const IndexRay& ray, Span span, std::uint64_t& cells);
 
 // First change of inside-ness (s >= iso) along the ray; exact per trilinear cell on a grid.
+// `start_inside`: the state the search starts from (default: the state at span.t_in). The hybrid
+// method searches from a later t with the state at the ray's entry, which no crossing separates.
 std::optional<double> first_hit_grid(const GridField& field, const IndexRay& ray, Span span, float iso,
-                                     std::uint64_t& cells);
+                                     std::uint64_t& cells, std::optional<bool> start_inside = std::nullopt);
 // Same for a continuous field: lattice samples, then bisection of the bracketing step.
 std::optional<double> first_hit_analytic(const AnalyticFieldSampler& field, const IndexRay& ray, Span span,
                                          const MarchSettings& s, std::uint64_t& samples);
@@ -193,7 +201,7 @@ template <class Field>
 
 template <class Field>
 glm::vec4 march_dvr(const Field& field, const TransferFunction& tf, const IndexRay& ray, Span span,
-                    const MarchSettings& s, std::uint64_t& samples) {
+                    const MarchSettings& s, std::uint64_t& samples, Span active) {
   glm::vec4 acc(0.0f);
   if (span.empty()) return acc;
   const double step = s.step;
@@ -203,6 +211,7 @@ glm::vec4 march_dvr(const Field& field, const TransferFunction& tf, const IndexR
   const float inv_ref = static_cast<float>(1.0 / s.reference_length);
   // A sample standing for a partial length (the chord's ends) takes the exact correction.
   auto partial = [&](double t, double length) {
+    if (!active.contains(t)) return;
     ++samples;
     const glm::vec4 c = classify(field, tf, ray.origin + t * ray.direction, s, to_viewer);
     acc += (1.0f - acc.a) * associated_segment(c, static_cast<float>(length) * inv_ref);
@@ -220,8 +229,11 @@ glm::vec4 march_dvr(const Field& field, const TransferFunction& tf, const IndexR
   glm::vec4 a = acc;
   std::uint64_t n = 0;
   double check_blocks_from = -std::numeric_limits<double>::infinity();  // inside a non-empty block until then
-  double k = k_first + 1.0;
-  for (; k < k_last && a.a < s.early_termination; k += 1.0) {
+  // The interior samples that `active` keeps: k in [k_begin, k_end).
+  const double k_begin = std::max(k_first + 1.0, std::ceil(active.t_in / step));
+  const double k_end = std::min(k_last, std::floor(active.t_out / step) + 1.0);
+  double k = k_begin;
+  for (; k < k_end && a.a < s.early_termination; k += 1.0) {
     const double t = k * step;
     const glm::dvec3 p = ray.origin + t * ray.direction;
     if constexpr (requires { field.has_empty_blocks(); }) {
@@ -229,7 +241,7 @@ glm::vec4 march_dvr(const Field& field, const TransferFunction& tf, const IndexR
         bool empty = false;
         const double exit = field.block_exit(ray, p, empty);
         if (empty && exit > t) {  // every sample in the block is transparent: jump past it
-          k = std::max(k, std::min(std::ceil(exit / step), k_last) - 1.0);
+          k = std::max(k, std::min(std::ceil(exit / step), k_end) - 1.0);
           continue;
         }
         check_blocks_from = exit;  // look again once the ray has left this block

@@ -145,9 +145,10 @@ void walk_cells(const GridField& field, const IndexRay& ray, Span span, Visit&& 
 }  // namespace
 
 std::optional<double> first_hit_grid(const GridField& field, const IndexRay& ray, Span span, float iso,
-                                     std::uint64_t& cells) {
+                                     std::uint64_t& cells, std::optional<bool> start_state) {
   if (span.empty()) return std::nullopt;
-  const bool start_inside = inside_iso(field.sample(ray.origin + span.t_in * ray.direction), iso);
+  const bool start_inside =
+      start_state ? *start_state : inside_iso(field.sample(ray.origin + span.t_in * ray.direction), iso);
   std::optional<double> hit;
   CellCorners v;
   walk_cells(field, ray, span, [&](const glm::ivec3& cell, double t0, double t1) {
@@ -245,43 +246,62 @@ void StructuredRaycaster::prepare(const Scene& scene) {
   }
 }
 
+IndexRay index_ray(const Ray& world, const glm::dvec3& origin, const glm::dvec3& spacing) {
+  return IndexRay{(world.origin - origin) / spacing, world.direction / spacing, world.direction};
+}
+
 template <class Field>
-glm::vec4 StructuredRaycaster::trace(const Field& field, const View& view, int x, int y,
-                                     std::uint64_t& work) const {
-  const Ray world = view.pixel_ray(x + 0.5, y + 0.5);
-  IndexRay ray{(world.origin - origin_) / spacing_, world.direction / spacing_, world.direction};
-  const glm::dvec3 hi = glm::dvec3(scene_->volume->dims() - 1);
+glm::vec4 trace_ray(const Field& field, const TraceSetup& setup, const Ray& world, std::uint64_t& work,
+                    std::uint64_t& rays, Span active) {
+  const Scene& scene = *setup.scene;
+  const MarchSettings& settings = *setup.settings;
+  const IndexRay ray = index_ray(world, setup.origin, setup.spacing);
+  const glm::dvec3 hi = glm::dvec3(scene.volume->dims() - 1);
   const Span span = clip_to_box(ray, hi, 0.0);
+  if (!span.empty()) ++rays;
   glm::vec4 c(0.0f);
-  switch (scene_->mode) {
+  switch (scene.mode) {
     case Mode::kDvr:
-      c = march_dvr(field, scene_->transfer_function, ray, span, settings_, work);
+      c = march_dvr(field, scene.transfer_function, ray, span, settings, work, active);
       break;
     case Mode::kMip: {
       float m;
       if constexpr (std::is_same_v<Field, GridField>) m = max_intensity_grid(field, ray, span, work);
-      else m = march_mip(field, ray, span, settings_, work);
+      else m = march_mip(field, ray, span, settings, work);
       if (m >= 0.0f) {
-        const glm::vec4 tf = scene_->transfer_function.evaluate(m);
+        const glm::vec4 tf = scene.transfer_function.evaluate(m);
         c = glm::vec4(glm::vec3(tf) * tf.a, tf.a);
       }
       break;
     }
     case Mode::kIso: {
       std::optional<double> t;
-      if constexpr (std::is_same_v<Field, GridField>) t = first_hit_grid(field, ray, span, settings_.iso_value, work);
-      else t = first_hit_analytic(field, ray, span, settings_, work);
+      if constexpr (std::is_same_v<Field, GridField>) {
+        if (!span.empty()) {
+          // The search starts where `active` does, from the state at the ray's entry.
+          const bool inside = inside_iso(field.sample(ray.origin + span.t_in * ray.direction), settings.iso_value);
+          const Span searched{std::max(span.t_in, active.t_in), std::min(span.t_out, active.t_out)};
+          t = first_hit_grid(field, ray, searched, settings.iso_value, work, inside);
+        }
+      } else {
+        t = first_hit_analytic(field, ray, span, settings, work);
+      }
       if (t) {
-        glm::vec3 color = settings_.iso_color;
-        if (settings_.shading)
-          color = shade(color, field.gradient(ray.origin + *t * ray.direction), -glm::vec3(world.direction), settings_);
+        glm::vec3 color = settings.iso_color;
+        if (settings.shading)
+          color = shade(color, field.gradient(ray.origin + *t * ray.direction), -glm::vec3(world.direction), settings);
         c = glm::vec4(color, 1.0f);
       }
       break;
     }
   }
-  return c + (1.0f - c.a) * scene_->background;
+  return c + (1.0f - c.a) * scene.background;
 }
+
+template glm::vec4 trace_ray<GridField>(const GridField&, const TraceSetup&, const Ray&, std::uint64_t&, std::uint64_t&,
+                                        Span);
+template glm::vec4 trace_ray<AnalyticFieldSampler>(const AnalyticFieldSampler&, const TraceSetup&, const Ray&,
+                                                   std::uint64_t&, std::uint64_t&, Span);
 
 Image StructuredRaycaster::render(const View& view, FrameStats& stats) {
   HVR_CHECK(scene_ != nullptr);
@@ -299,18 +319,22 @@ Image StructuredRaycaster::render(const View& view, FrameStats& stats) {
   constexpr int kTile = 16;
   const int tiles_x = (view.width + kTile - 1) / kTile, tiles_y = (view.height + kTile - 1) / kTile;
   const int tiles = tiles_x * tiles_y;
-  std::uint64_t work = 0;
+  const TraceSetup setup{scene_, &settings_, origin_, spacing_};
+  std::uint64_t work = 0, rays = 0;
   const int threads = options_.threads > 0 ? options_.threads : omp_get_max_threads();
-#pragma omp parallel for schedule(dynamic, 1) num_threads(threads) reduction(+ : work)
+#pragma omp parallel for schedule(dynamic, 1) num_threads(threads) reduction(+ : work, rays)
   for (int tile = 0; tile < tiles; ++tile) {
     const int x0 = (tile % tiles_x) * kTile, y0 = (tile / tiles_x) * kTile;
     const int x1 = std::min(x0 + kTile, view.width), y1 = std::min(y0 + kTile, view.height);
     for (int y = y0; y < y1; ++y)
-      for (int x = x0; x < x1; ++x)
-        image.at(x, y) = analytic_ ? trace(*continuous_, view, x, y, work) : trace(*grid_, view, x, y, work);
+      for (int x = x0; x < x1; ++x) {
+        const Ray ray = view.pixel_ray(x + 0.5, y + 0.5);
+        image.at(x, y) = analytic_ ? trace_ray(*continuous_, setup, ray, work, rays) : trace_ray(*grid_, setup, ray, work, rays);
+      }
   }
   // Grid iso-surfaces and MIP count the cells they solved; everything else counts samples.
   if (scene_->mode != Mode::kDvr && !analytic_) stats.voxels += work; else stats.samples += work;
+  stats.rays += rays;
   stats.phases_ms.emplace_back(
       "rays", std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - start).count());
   return image;

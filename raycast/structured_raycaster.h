@@ -20,6 +20,25 @@ struct RaycastOptions {
 // Reads the "method" options of raycast / raycast-analytic; unknown keys are an InputError.
 RaycastOptions parse_raycast_options(const MethodOptions& options);
 
+// What one pixel's ray needs besides the field: the scene, the frame's optical settings, and the
+// volume's placement (world = origin + index * spacing).
+struct TraceSetup {
+  const Scene* scene = nullptr;
+  const MarchSettings* settings = nullptr;
+  glm::dvec3 origin{0.0}, spacing{1.0};
+};
+
+IndexRay index_ray(const Ray& world, const glm::dvec3& origin, const glm::dvec3& spacing);
+
+// One ray through the volume box in the scene's mode, composited over the background. DVR takes
+// only the lattice samples inside `active`, and the iso-surface search starts at active.t_in from
+// the state at the ray's entry: when everything outside `active` is transparent (or holds no
+// crossing), the result is the full ray's (the hybrid method, 003 §3.2). MIP ignores `active`. `rays` counts
+// the rays that entered the box.
+template <class Field>
+glm::vec4 trace_ray(const Field& field, const TraceSetup& setup, const Ray& world, std::uint64_t& work,
+                    std::uint64_t& rays, Span active = Span::everything());
+
 class StructuredRaycaster final : public Renderer {
  public:
   StructuredRaycaster(const RaycastOptions& options, bool analytic);
@@ -28,9 +47,6 @@ class StructuredRaycaster final : public Renderer {
   Image render(const View& view, FrameStats& stats) override;
 
  private:
-  template <class Field>
-  glm::vec4 trace(const Field& field, const View& view, int x, int y, std::uint64_t& work) const;
-
   RaycastOptions options_;
   bool analytic_;
   const Scene* scene_ = nullptr;    // outlives the renderer's use of it (prepare .. render)
