@@ -55,6 +55,7 @@ void add_render_command(CLI::App& app) {
                           {"voxels", r.stats.voxels},
                           {"rays", r.stats.rays},
                           {"fragments", r.stats.fragments},
+                          {"slices", r.stats.slices},
                           {"width", v.width},
                           {"height", v.height},
                           {"view", {{"eye", {v.eye.x, v.eye.y, v.eye.z}},

@@ -21,7 +21,8 @@ namespace hvr {
 struct FrameStats {
   std::vector<std::pair<std::string, double>> phases_ms;  // e.g. {"rays", 3.1}
   std::uint64_t samples = 0, voxels = 0, fragments = 0;
-  std::uint64_t rays = 0;  // rays that entered the volume (ray casters): samples / rays per ray
+  std::uint64_t rays = 0;    // rays that entered the volume (ray casters): samples / rays per ray
+  std::uint64_t slices = 0;  // proxy slices drawn (slicing passes)
   double total_ms() const;
 };
 

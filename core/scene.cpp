@@ -82,6 +82,8 @@ void read_volume_section(Scene& scene, JsonReader volume, const std::filesystem:
   volume.finish();
 }
 
+}  // namespace
+
 TransferFunction read_transfer_function(JsonReader& tf) {
   const auto& pts = tf.raw("points");
   if (pts.is_null()) return TransferFunction();
@@ -102,7 +104,11 @@ TransferFunction read_transfer_function(JsonReader& tf) {
   return TransferFunction(std::move(points), where);
 }
 
-}  // namespace
+glm::vec3 light_to_world(const View& view, const Shading& shading) {
+  const glm::vec3 l = shading.light_direction_view;
+  const glm::vec3 travel = glm::vec3(view.right) * l.x + glm::vec3(view.up) * l.y - glm::vec3(view.forward) * l.z;
+  return -glm::normalize(travel);
+}
 
 View Scene::view() const {
   return make_view(camera, volume->world_min(), volume->world_max(), width, height);

@@ -17,6 +17,8 @@
 
 namespace hvr {
 
+class JsonReader;
+
 enum class Mode { kDvr, kMip, kIso };
 
 // Phong on the normalised gradient, light fixed in view space (a headlight by default).
@@ -57,5 +59,12 @@ Scene parse_scene(const nlohmann::json& doc, const std::string& file, const std:
 nlohmann::json default_scene_json(int size = 41);
 
 std::string_view to_string(Mode mode);
+
+// A transfer-function object ({"points": [[s, r, g, b, a], ...]}) read with `reader`; errors name
+// its key path. Scenes use it for "transfer_function", methods for their own tables.
+TransferFunction read_transfer_function(JsonReader& reader);
+
+// The unit direction toward the light in world space, for a light fixed in view space.
+glm::vec3 light_to_world(const View& view, const Shading& shading);
 
 }  // namespace hvr

@@ -3,7 +3,7 @@
 find_library(HVR_EGL_LIBRARY EGL REQUIRED)
 find_path(HVR_GL_INCLUDE_DIR GL/glcorearb.h REQUIRED)
 
-set(HVR_SHADERS slice3d.vert slice3d.frag slice2d.frag fillrate.frag)
+set(HVR_SHADERS slice3d.vert slice3d.frag slice2d.frag fillrate.frag cull.frag)
 set(embedded ${CMAKE_CURRENT_BINARY_DIR}/embedded_shaders.cpp)
 list(TRANSFORM HVR_SHADERS PREPEND ${PROJECT_SOURCE_DIR}/shaders/ OUTPUT_VARIABLE shader_paths)
 list(JOIN HVR_SHADERS ":" shader_list)  # a ";" would end the shell command
@@ -15,6 +15,8 @@ add_custom_command(
   COMMENT "Embedding shaders" VERBATIM)
 
 add_library(hvr_gl STATIC loader.cpp debug.cpp context.cpp context_egl.cpp context_osmesa.cpp
-            framebuffer.cpp shaders.cpp compositing.cpp bricks.cpp slice3d_renderer.cpp slice2d_renderer.cpp ${embedded})
+            framebuffer.cpp shaders.cpp compositing.cpp bricks.cpp slice3d_renderer.cpp slice2d_renderer.cpp
+            hybrid_renderer.cpp ${embedded})
 target_include_directories(hvr_gl SYSTEM PUBLIC ${HVR_GL_INCLUDE_DIR})
-target_link_libraries(hvr_gl PUBLIC hvr_core PRIVATE ${HVR_EGL_LIBRARY} ${CMAKE_DL_LIBS})
+# raycast/ only for the hybrid method's ray-casting pass (DESIGN.md).
+target_link_libraries(hvr_gl PUBLIC hvr_core hvr_raycast PRIVATE OpenMP::OpenMP_CXX ${HVR_EGL_LIBRARY} ${CMAKE_DL_LIBS})

@@ -70,4 +70,39 @@ void set_brick_uniforms(GLuint p, const Volume& volume, const BrickExtent& b) {
   glUniform3f(glGetUniformLocation(p, "u_brick_closed"), b.hi.x == last.x, b.hi.y == last.y, b.hi.z == last.z);
 }
 
+void append_plane_polygon(const glm::dvec3& lo, const glm::dvec3& hi, const glm::dvec3& n, double c, const glm::dvec3& u,
+                  const glm::dvec3& v, std::vector<float>& out) {
+  glm::dvec3 points[12];
+  int count = 0;
+  for (int axis = 0; axis < 3; ++axis) {
+    const int a1 = (axis + 1) % 3, a2 = (axis + 2) % 3;
+    for (int e = 0; e < 4; ++e) {
+      glm::dvec3 p0, p1;
+      p0[a1] = p1[a1] = (e & 1) ? hi[a1] : lo[a1];
+      p0[a2] = p1[a2] = (e & 2) ? hi[a2] : lo[a2];
+      p0[axis] = lo[axis];
+      p1[axis] = hi[axis];
+      const double d0 = glm::dot(p0, n) - c, d1 = glm::dot(p1, n) - c;
+      if ((d0 < 0) == (d1 < 0) || d0 == d1) continue;
+      points[count++] = p0 + (p1 - p0) * (d0 / (d0 - d1));
+    }
+  }
+  if (count < 3) return;
+  glm::dvec3 centre(0.0);
+  for (int i = 0; i < count; ++i) centre += points[i];
+  centre /= count;
+  // Order the (at most 6) corners by angle about the centre: insertion sort.
+  double angle[12];
+  for (int i = 0; i < count; ++i) angle[i] = std::atan2(glm::dot(points[i] - centre, v), glm::dot(points[i] - centre, u));
+  for (int i = 1; i < count; ++i)
+    for (int j = i; j > 0 && angle[j] < angle[j - 1]; --j) {
+      std::swap(angle[j], angle[j - 1]);
+      std::swap(points[j], points[j - 1]);
+    }
+  for (int i = 1; i + 1 < count; ++i)
+    for (const glm::dvec3& p : {points[0], points[i], points[i + 1]})
+      out.insert(out.end(), {static_cast<float>(p.x), static_cast<float>(p.y), static_cast<float>(p.z)});
+}
+
+
 }  // namespace hvr::gl

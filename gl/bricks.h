@@ -51,6 +51,12 @@ std::vector<T> extract_block(const T* all, glm::ivec3 dims, const BrickExtent& b
 struct BrickBoxes {
   glm::dvec3 lo, hi, cut_lo, cut_hi;
 };
+// The polygon where the plane dot(x, n) = c cuts the box [lo, hi], as a triangle fan (world xyz
+// floats) appended to `out`; nothing when the plane misses the box or only touches it. u and v
+// span the plane (they order the corners).
+void append_plane_polygon(const glm::dvec3& lo, const glm::dvec3& hi, const glm::dvec3& n, double c,
+                          const glm::dvec3& u, const glm::dvec3& v, std::vector<float>& out);
+
 BrickBoxes brick_boxes(const Volume& volume, const BrickExtent& b);
 void set_brick_uniforms(GLuint program, const Volume& volume, const BrickExtent& b);
 

@@ -47,12 +47,6 @@ Image finish_frame(const Query& fragments, const OffscreenTarget& target, const 
   return image;
 }
 
-glm::vec3 light_to_world(const View& view, const Shading& shading) {
-  const glm::vec3 l = shading.light_direction_view;
-  const glm::vec3 travel = glm::vec3(view.right) * l.x + glm::vec3(view.up) * l.y - glm::vec3(view.forward) * l.z;
-  return -glm::normalize(travel);
-}
-
 void classify_mip(Image& image, const Scene& scene) {
   for (auto& px : image.pixels()) {
     if (px.a <= 0.0f) {

@@ -27,9 +27,6 @@ void end_compositing();
 Image finish_frame(const Query& fragments, const OffscreenTarget& target, const Scene& scene,
                    std::chrono::steady_clock::time_point start, const std::string& operation, FrameStats& stats);
 
-// The unit direction toward the light, world space, for a light fixed in view space.
-glm::vec3 light_to_world(const View& view, const Shading& shading);
-
 // Read-back MIP (r = max scalar, a = coverage) classified once as the ray caster does it.
 void classify_mip(Image& image, const Scene& scene);
 

@@ -1,6 +1,7 @@
 // Offscreen targets (framebuffer objects) and readback.
 #include "gl/framebuffer.h"
 
+#include <algorithm>
 #include <vector>
 
 #include "core/errors.h"
@@ -24,15 +25,16 @@ std::string_view to_string(Precision p) {
   return "?";
 }
 
-OffscreenTarget::OffscreenTarget(int width, int height, Precision precision)
-    : width_(width), height_(height), precision_(precision) {
+OffscreenTarget::OffscreenTarget(int width, int height, Precision precision, DepthFormat depth)
+    : width_(width), height_(height), precision_(precision), depth_(depth) {
   const GLint internal = precision == Precision::kRgba8 ? GL_RGBA8 : precision == Precision::kRgba16f ? GL_RGBA16F : GL_RGBA32F;
   glBindTexture(GL_TEXTURE_2D, color_.id());
   glTexImage2D(GL_TEXTURE_2D, 0, internal, width, height, 0, GL_RGBA, GL_FLOAT, nullptr);
   glTexParameteri(GL_TEXTURE_2D, GL_TEXTURE_MIN_FILTER, GL_NEAREST);
   glTexParameteri(GL_TEXTURE_2D, GL_TEXTURE_MAG_FILTER, GL_NEAREST);
   glBindRenderbuffer(GL_RENDERBUFFER, depth_stencil_.id());
-  glRenderbufferStorage(GL_RENDERBUFFER, GL_DEPTH24_STENCIL8, width, height);
+  glRenderbufferStorage(GL_RENDERBUFFER, depth == DepthFormat::kDepth32f ? GL_DEPTH32F_STENCIL8 : GL_DEPTH24_STENCIL8,
+                        width, height);
   glBindFramebuffer(GL_FRAMEBUFFER, framebuffer_.id());
   glFramebufferTexture2D(GL_FRAMEBUFFER, GL_COLOR_ATTACHMENT0, GL_TEXTURE_2D, color_.id(), 0);
   glFramebufferRenderbuffer(GL_FRAMEBUFFER, GL_DEPTH_STENCIL_ATTACHMENT, GL_RENDERBUFFER, depth_stencil_.id());
@@ -64,6 +66,19 @@ Image OffscreenTarget::read() const {
       image.at(x, y) = glm::vec4(p[0], p[1], p[2], p[3]);
     }
   return image;
+}
+
+std::vector<float> OffscreenTarget::read_depth() const {
+  glBindFramebuffer(GL_FRAMEBUFFER, framebuffer_.id());
+  glPixelStorei(GL_PACK_ALIGNMENT, 1);
+  std::vector<float> gl_rows(static_cast<std::size_t>(width_) * height_);
+  glReadPixels(0, 0, width_, height_, GL_DEPTH_COMPONENT, GL_FLOAT, gl_rows.data());
+  check("read back depth " + std::to_string(width_) + "x" + std::to_string(height_));
+  std::vector<float> depth(gl_rows.size());
+  for (int y = 0; y < height_; ++y)
+    std::copy_n(&gl_rows[static_cast<std::size_t>(height_ - 1 - y) * width_], width_,
+                &depth[static_cast<std::size_t>(y) * width_]);
+  return depth;
 }
 
 }  // namespace hvr::gl

@@ -3,6 +3,7 @@
 
 #include <optional>
 #include <string_view>
+#include <vector>
 
 #include "core/image.h"
 #include "gl/objects.h"
@@ -10,22 +11,29 @@
 namespace hvr::gl {
 
 enum class Precision { kRgba8, kRgba16f, kRgba32f };
+// The depth/stencil attachment: 24-bit fixed point or 32-bit float depth, both with 8-bit stencil.
+enum class DepthFormat { kDepth24, kDepth32f };
 Precision parse_precision(std::string_view text, std::string_view what);
 std::string_view to_string(Precision p);
 
 class OffscreenTarget {
  public:
-  OffscreenTarget(int width, int height, Precision precision);  // colour + depth24/stencil8
+  // Colour + depth/stencil.
+  OffscreenTarget(int width, int height, Precision precision, DepthFormat depth = DepthFormat::kDepth24);
   void bind() const;  // binds the framebuffer and sets the viewport
   // Reads the colour attachment; GL's bottom-left origin becomes the Image's top row 0.
   Image read() const;
+  // Reads the window-space depth in [0, 1], row 0 at the top like read().
+  std::vector<float> read_depth() const;
   int width() const { return width_; }
   int height() const { return height_; }
   Precision precision() const { return precision_; }
+  DepthFormat depth_format() const { return depth_; }
 
  private:
   int width_, height_;
   Precision precision_;
+  DepthFormat depth_;
   Framebuffer framebuffer_;
   Texture color_;
   Renderbuffer depth_stencil_;
@@ -35,9 +43,10 @@ class OffscreenTarget {
 // precision changes.
 class TargetCache {
  public:
-  OffscreenTarget& get(int width, int height, Precision precision) {
-    if (!target_ || target_->width() != width || target_->height() != height || target_->precision() != precision)
-      target_.emplace(width, height, precision);
+  OffscreenTarget& get(int width, int height, Precision precision, DepthFormat depth = DepthFormat::kDepth24) {
+    if (!target_ || target_->width() != width || target_->height() != height || target_->precision() != precision ||
+        target_->depth_format() != depth)
+      target_.emplace(width, height, precision, depth);
     return *target_;
   }
 

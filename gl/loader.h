@@ -19,6 +19,10 @@
   X(glBlendFunc, PFNGLBLENDFUNCPROC)                                         \
   X(glBlendEquation, PFNGLBLENDEQUATIONPROC)                                 \
   X(glClearColor, PFNGLCLEARCOLORPROC)                                       \
+  X(glDepthFunc, PFNGLDEPTHFUNCPROC)                                         \
+  X(glDepthMask, PFNGLDEPTHMASKPROC)                                         \
+  X(glClearDepth, PFNGLCLEARDEPTHPROC)                                       \
+  X(glColorMask, PFNGLCOLORMASKPROC)                                         \
   X(glClear, PFNGLCLEARPROC)                                                 \
   X(glViewport, PFNGLVIEWPORTPROC)                                           \
   X(glReadPixels, PFNGLREADPIXELSPROC)                                       \
@@ -105,6 +109,10 @@ void load_functions(GetProcAddress get_proc, const std::string& context_name);
 #define glBlendFunc ::hvr::gl::hvr_glBlendFunc
 #define glBlendEquation ::hvr::gl::hvr_glBlendEquation
 #define glClearColor ::hvr::gl::hvr_glClearColor
+#define glDepthFunc ::hvr::gl::hvr_glDepthFunc
+#define glDepthMask ::hvr::gl::hvr_glDepthMask
+#define glClearDepth ::hvr::gl::hvr_glClearDepth
+#define glColorMask ::hvr::gl::hvr_glColorMask
 #define glClear ::hvr::gl::hvr_glClear
 #define glViewport ::hvr::gl::hvr_glViewport
 #define glReadPixels ::hvr::gl::hvr_glReadPixels

@@ -14,6 +14,7 @@
 #include "gl/compositing.h"
 #include "gl/errors.h"
 #include "gl/shaders.h"
+#include "gl/hybrid_renderer.h"
 #include "gl/slice2d_renderer.h"
 
 namespace hvr::gl {
@@ -36,45 +37,6 @@ Slice3dOptions parse_slice3d_options(const MethodOptions& options) {
 Slice3dRenderer::Slice3dRenderer(const Slice3dOptions& options)
     : context_(shared_context(options.context)), options_(options) {}
 
-namespace {
-
-// The polygon where the plane dot(x, n) = c cuts the box [lo, hi], as a triangle fan appended to
-// `out` (nothing when the plane misses the box or only touches it).
-void append_slice(const glm::dvec3& lo, const glm::dvec3& hi, const glm::dvec3& n, double c, const glm::dvec3& u,
-                  const glm::dvec3& v, std::vector<float>& out) {
-  glm::dvec3 points[12];
-  int count = 0;
-  for (int axis = 0; axis < 3; ++axis) {
-    const int a1 = (axis + 1) % 3, a2 = (axis + 2) % 3;
-    for (int e = 0; e < 4; ++e) {
-      glm::dvec3 p0, p1;
-      p0[a1] = p1[a1] = (e & 1) ? hi[a1] : lo[a1];
-      p0[a2] = p1[a2] = (e & 2) ? hi[a2] : lo[a2];
-      p0[axis] = lo[axis];
-      p1[axis] = hi[axis];
-      const double d0 = glm::dot(p0, n) - c, d1 = glm::dot(p1, n) - c;
-      if ((d0 < 0) == (d1 < 0) || d0 == d1) continue;
-      points[count++] = p0 + (p1 - p0) * (d0 / (d0 - d1));
-    }
-  }
-  if (count < 3) return;
-  glm::dvec3 centre(0.0);
-  for (int i = 0; i < count; ++i) centre += points[i];
-  centre /= count;
-  // Order the (at most 6) corners by angle about the centre: insertion sort.
-  double angle[12];
-  for (int i = 0; i < count; ++i) angle[i] = std::atan2(glm::dot(points[i] - centre, v), glm::dot(points[i] - centre, u));
-  for (int i = 1; i < count; ++i)
-    for (int j = i; j > 0 && angle[j] < angle[j - 1]; --j) {
-      std::swap(angle[j], angle[j - 1]);
-      std::swap(points[j], points[j - 1]);
-    }
-  for (int i = 1; i + 1 < count; ++i)
-    for (const glm::dvec3& p : {points[0], points[i], points[i + 1]})
-      out.insert(out.end(), {static_cast<float>(p.x), static_cast<float>(p.y), static_cast<float>(p.z)});
-}
-
-}  // namespace
 
 void Slice3dRenderer::prepare(const Scene& scene) {
   context_->make_current();
@@ -215,7 +177,7 @@ Image Slice3dRenderer::render(const View& view, FrameStats& stats) {
     }
     vertices.clear();
     for (double k = std::floor(b_max / step); k * step >= b_min; k -= 1.0)  // back to front
-      append_slice(clo, chi, view.forward, e0 + k * step, view.right, view.up, vertices);
+      append_plane_polygon(clo, chi, view.forward, e0 + k * step, view.right, view.up, vertices);
     if (vertices.empty()) continue;
     // World -> this brick's texture coordinates: voxel centres on texel centres.
     const glm::dvec3 n(brick.hi - brick.lo + 1);
@@ -239,6 +201,7 @@ Image Slice3dRenderer::render(const View& view, FrameStats& stats) {
 
 void register_methods() {
   register_methods_2d();
+  register_hybrid_method();
   register_method("slice3d",
                   "View-aligned 3D-texture slicing (OpenGL).\n"
                   "  step       slice spacing in reference lengths (default 0.5)\n"

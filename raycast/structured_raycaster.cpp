@@ -201,6 +201,19 @@ std::optional<double> first_hit_analytic(const AnalyticFieldSampler& field, cons
 
 // ---- the renderer ----
 
+MarchSettings make_march_settings(const Scene& scene, double step, double early_termination) {
+  MarchSettings s;
+  s.step = step * scene.reference_length;
+  s.reference_length = scene.reference_length;
+  s.full_step = OpacityCorrection(static_cast<float>(step));
+  s.early_termination = static_cast<float>(early_termination);
+  s.shading = scene.shading.enabled;
+  s.phong = scene.shading;
+  s.iso_value = scene.iso_value;
+  s.iso_color = scene.iso_color;
+  return s;
+}
+
 RaycastOptions parse_raycast_options(const MethodOptions& options) {
   RaycastOptions o;
   JsonReader r(options.json, options.file, "method");
@@ -222,15 +235,7 @@ void StructuredRaycaster::prepare(const Scene& scene) {
   spacing_ = volume.spacing();
   // Documented rule: a volume with an extent of 1 on any axis spans no cells, so nothing is drawn.
   empty_domain_ = glm::any(glm::lessThan(volume.dims(), glm::ivec3(2)));
-  settings_ = MarchSettings{};
-  settings_.step = options_.step * scene.reference_length;
-  settings_.reference_length = scene.reference_length;
-  settings_.full_step = OpacityCorrection(static_cast<float>(options_.step));
-  settings_.early_termination = static_cast<float>(options_.early_termination);
-  settings_.shading = scene.shading.enabled;
-  settings_.phong = scene.shading;
-  settings_.iso_value = scene.iso_value;
-  settings_.iso_color = scene.iso_color;
+  settings_ = make_march_settings(scene, options_.step, options_.early_termination);
   grid_.reset();
   continuous_.reset();
   if (analytic_) {
@@ -311,10 +316,7 @@ Image StructuredRaycaster::render(const View& view, FrameStats& stats) {
     stats.phases_ms.emplace_back("rays", 0.0);
     return image;
   }
-  // Light direction: given in view space (x right, y up, z toward the viewer).
-  const glm::vec3 l = scene_->shading.light_direction_view;
-  const glm::vec3 travel = glm::vec3(view.right) * l.x + glm::vec3(view.up) * l.y - glm::vec3(view.forward) * l.z;
-  settings_.light_to_world = -glm::normalize(travel);
+  settings_.light_to_world = light_to_world(view, scene_->shading);
 
   constexpr int kTile = 16;
   const int tiles_x = (view.width + kTile - 1) / kTile, tiles_y = (view.height + kTile - 1) / kTile;

@@ -20,6 +20,10 @@ struct RaycastOptions {
 // Reads the "method" options of raycast / raycast-analytic; unknown keys are an InputError.
 RaycastOptions parse_raycast_options(const MethodOptions& options);
 
+// The optical settings of a scene for a step and an early-termination opacity (the light is set
+// per frame: light_to_world).
+MarchSettings make_march_settings(const Scene& scene, double step, double early_termination);
+
 // What one pixel's ray needs besides the field: the scene, the frame's optical settings, and the
 // volume's placement (world = origin + index * spacing).
 struct TraceSetup {

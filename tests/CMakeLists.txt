@@ -11,5 +11,5 @@ hvr_test(core_tests core/volume_test.cpp core/transfer_function_test.cpp core/ca
 hvr_test(raycast_tests raycast/cell_intersection_test.cpp raycast/raycaster_test.cpp)
 hvr_test(app_tests app/cli_test.cpp)
 add_dependencies(app_tests hvr)
-hvr_test(gl_tests gl/slice3d_test.cpp gl/slice2d_test.cpp)
+hvr_test(gl_tests gl/slice3d_test.cpp gl/slice2d_test.cpp gl/hybrid_test.cpp)
 target_link_libraries(gl_tests PRIVATE hvr_gl)
