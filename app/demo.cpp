@@ -87,6 +87,9 @@ void add_demo_command(CLI::App& app) {
         {"slice3d step 0.25 rgba32f", "slice3d", {{"step", 0.25}, {"precision", "rgba32f"}}},
         {"slice2d step 0.25 plain", "slice2d", {{"step", 0.25}, {"interpolate", false}}},
         {"slice2d step 0.25 interpolated", "slice2d", {{"step", 0.25}}},
+        {"hybrid step 0.25", "hybrid", {{"step", 0.25}}},
+        {"hybrid step 0.25 paper culling", "hybrid", {{"step", 0.25}, {"culling", "transfer_function"}}},
+        {"hybrid preview", "hybrid", {{"preview", true}}},
     };
     std::string skipped;  // methods this machine cannot run (no GL context), said in the README
     std::vector<Image> sheet_images;
@@ -107,6 +110,7 @@ void add_demo_command(CLI::App& app) {
       for (std::size_t i = 0; i < settings.size(); ++i) {
         const auto& s = settings[i];
         if (s.method.starts_with("slice") && c.mode == "iso") continue;  // iso-surfaces are gl-iso's
+        if (s.method == "hybrid" && c.mode == "mip") continue;           // dvr and iso only
         std::cerr << "demo " << c.file << ": " << s.label << " ...\n";
         TimedRender r;
         try {

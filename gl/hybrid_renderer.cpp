@@ -31,8 +31,11 @@ double ms_between(Clock::time_point a, Clock::time_point b) {
 // between consecutive samples (below 1, with room for the rasteriser's interpolation error).
 constexpr double kMaxTravel = 0.9;
 constexpr std::size_t kMaxSlices = 16384;
-// Window-depth margin for the unprojection: four 24-bit quanta, and several float ulps near 1.
-constexpr double kDepthMargin = 1.0 / (1 << 22);
+// Window-depth margins for the unprojection, toward the eye for the start and away for the end:
+// four quanta of 24-bit depth; for reversed float depth, relative (its precision follows the value).
+double depth_margin(DepthFormat format, double z) {
+  return format == DepthFormat::kDepth24 ? 1.0 / (1 << 22) : z * (1.0 / (1 << 20)) + 1e-30;
+}
 
 // Per cell of the trilinear grid, the value range over the voxels of the 3x3x3 cells around it
 // (voxels c-1 .. c+2 per axis, clamped), quantised outward to 8 bits: (lo, hi) pairs. Separable: one
@@ -243,6 +246,7 @@ HybridRenderer::Geometry HybridRenderer::slice_geometry(const View& view) const 
     g.normal = glm::dvec3(0.0);
     g.normal[a] = 1.0;
     g.spacing = s * spacing[a];
+    g.offset = volume.origin()[a];
     u = glm::dvec3(0.0);
     v = glm::dvec3(0.0);
     u[(a + 1) % 3] = 1.0;
@@ -276,6 +280,7 @@ HybridRenderer::Geometry HybridRenderer::slice_geometry(const View& view) const 
       throw InputError(scene_->file + ": method.culling_step: more than " + std::to_string(kMaxSlices) +
                        " slices for this view");
     const double e0 = glm::dot(view.eye, view.forward);
+    g.offset = e0;
     for (double k = std::floor(b_max / step); k * step >= b_min; k -= 1.0) planes.push_back(e0 + k * step);
   }
   // Both orders in one buffer: back to front for the nearest hit, front to back for the farthest.
@@ -338,6 +343,18 @@ Image HybridRenderer::render(const View& frame_view, FrameStats& stats) {
                        .id();
   glUseProgram(p);
   set_common_uniforms(p, view, scene, ValueMapping{}, 4096, options_.alpha_threshold);
+  // Float depth is written reversed: window z = (1 - z_ndc) / 2 with glClipControl's [0, 1] depth,
+  // near 1 and far 0, so the float's exponent resolves the far range where standard depth has only
+  // the 24 bits of its mantissa. The flip goes into the matrix, computed in double.
+  const bool reversed = options_.depth == DepthFormat::kDepth32f;
+  glm::dmat4 flip(1.0);
+  if (reversed) {
+    flip[2][2] = -0.5;
+    flip[3][2] = 0.5;
+  }
+  const glm::mat4 clip_from_world(flip * view.clip_from_view * view.view_from_world);
+  glUniformMatrix4fv(glGetUniformLocation(p, "u_clip_from_world"), 1, GL_FALSE, &clip_from_world[0][0]);
+  if (reversed) glClipControl(GL_LOWER_LEFT, GL_ZERO_TO_ONE);
   const glm::dvec3 scale = 1.0 / volume.spacing(), offset = -volume.origin() / volume.spacing();
   glUniform3f(glGetUniformLocation(p, "u_index_from_world_scale"), float(scale.x), float(scale.y), float(scale.z));
   glUniform3f(glGetUniformLocation(p, "u_index_from_world_offset"), float(offset.x), float(offset.y), float(offset.z));
@@ -364,13 +381,14 @@ Image HybridRenderer::render(const View& frame_view, FrameStats& stats) {
   glEnableVertexAttribArray(0);
   glVertexAttribPointer(0, 3, GL_FLOAT, GL_FALSE, 3 * sizeof(float), nullptr);
 
-  // Pass 1: GL_LESS from a cleared 1: the nearest kept fragment per pixel.
+  // Pass 1: the nearest kept fragment per pixel (GL_LESS from a cleared 1; reversed: GL_GREATER from 0).
+  const double cleared_near = reversed ? 0.0 : 1.0;
   glClearColor(scene.background.r, scene.background.g, scene.background.b, scene.background.a);
-  glClearDepth(1.0);
+  glClearDepth(cleared_near);
   glClear(GL_COLOR_BUFFER_BIT | GL_DEPTH_BUFFER_BIT);
   glEnable(GL_DEPTH_TEST);
   glDepthMask(GL_TRUE);
-  glDepthFunc(GL_LESS);
+  glDepthFunc(reversed ? GL_GREATER : GL_LESS);
   if (options_.preview) {
     glEnable(GL_BLEND);
     glBlendEquation(GL_FUNC_ADD);
@@ -397,14 +415,14 @@ Image HybridRenderer::render(const View& frame_view, FrameStats& stats) {
   stats.fragments += fragment_count;
   glDisable(GL_BLEND);
 
-  // Pass 2: GL_GREATER from a cleared 0: the farthest kept fragment.
+  // Pass 2: the farthest kept fragment (the depth test reversed, from the other clear value).
   const bool far_pass = options_.far_pass && !options_.preview;
   limits_.far_depth.clear();
   if (far_pass) {
     glColorMask(GL_FALSE, GL_FALSE, GL_FALSE, GL_FALSE);
-    glClearDepth(0.0);
+    glClearDepth(1.0 - cleared_near);
     glClear(GL_DEPTH_BUFFER_BIT);
-    glDepthFunc(GL_GREATER);
+    glDepthFunc(reversed ? GL_LESS : GL_GREATER);
     draw(g, false);
     glFinish();
     const auto far_drawn = Clock::now();
@@ -417,8 +435,12 @@ Image HybridRenderer::render(const View& frame_view, FrameStats& stats) {
   glDepthFunc(GL_LESS);
   glClearDepth(1.0);
   glDisable(GL_DEPTH_TEST);
+  if (reversed) glClipControl(GL_LOWER_LEFT, GL_NEGATIVE_ONE_TO_ONE);
   check("hybrid: " + std::to_string(g.slices) + " culling slices, " + (far_pass ? "two passes" : "one pass"));
   stats.slices += g.slices;
+  limits_.plane_normal = g.normal;
+  limits_.plane_offset = g.offset;
+  limits_.plane_spacing = g.spacing;
   stats.phases_ms.emplace_back("tables", ms_between(start, tables_done));
   stats.phases_ms.emplace_back("texture", texture_ms);
   stats.phases_ms.emplace_back("readback", readback_ms);
@@ -434,11 +456,13 @@ Image HybridRenderer::render(const View& frame_view, FrameStats& stats) {
   const glm::dmat4 world_from_clip = glm::inverse(view.clip_from_view * view.view_from_world);
   const int w = view.width, h = view.height;
   auto t_at = [&](const Ray& ray, int x, int y, double z) {
-    const glm::dvec4 ndc(2.0 * (x + 0.5) / w - 1.0, 1.0 - 2.0 * (y + 0.5) / h, 2.0 * z - 1.0, 1.0);
+    const glm::dvec4 ndc(2.0 * (x + 0.5) / w - 1.0, 1.0 - 2.0 * (y + 0.5) / h, reversed ? 1.0 - 2.0 * z : 2.0 * z - 1.0,
+                         1.0);
     const glm::dvec4 q = world_from_clip * ndc;
     return glm::dot(glm::dvec3(q) / q.w - ray.origin, ray.direction);
   };
   const std::size_t pixels = static_cast<std::size_t>(w) * h;
+  limits_.t_hit.assign(pixels, std::numeric_limits<double>::quiet_NaN());
   limits_.t_first.assign(pixels, std::numeric_limits<double>::quiet_NaN());
   limits_.t_last.assign(pixels, std::numeric_limits<double>::quiet_NaN());
   const raycast::TraceSetup setup{&scene, &settings_, volume.origin(), volume.spacing()};
@@ -454,16 +478,17 @@ Image HybridRenderer::render(const View& frame_view, FrameStats& stats) {
       const double spacing = g.spacing / std::max(std::abs(glm::dot(ray.direction, g.normal)), 1e-300) * (1.0 + 1e-6);
       raycast::Span active = raycast::Span::everything();
       const double near = limits_.near_depth[i];
-      if (!(near < 1.0)) continue;  // no kept fragment: no material on this ray
-      {
-        // One spacing in front of the nearest sample and behind the farthest (docs/hybrid.md); the
-        // depth margin only ever moves the start earlier and the end later.
-        active.t_in = t_at(ray, x, y, std::max(0.0, near - kDepthMargin)) - spacing;
-        if (far_pass && limits_.far_depth[i] > 0.0f)
-          active.t_out = t_at(ray, x, y, std::min(1.0, limits_.far_depth[i] + kDepthMargin)) + spacing;
-        else
-          active.t_out = kInf;
-      }
+      if (near == cleared_near) continue;  // no kept fragment: no material on this ray
+      // One spacing in front of the nearest sample and behind the farthest (docs/hybrid.md); the
+      // depth margins only ever move the start toward the eye and the end away from it.
+      const double toward_eye = reversed ? 1.0 : -1.0;
+      limits_.t_hit[i] = t_at(ray, x, y, near);
+      active.t_in = t_at(ray, x, y, std::clamp(near + toward_eye * depth_margin(options_.depth, near), 0.0, 1.0)) - spacing;
+      const double far = far_pass ? limits_.far_depth[i] : 1.0 - cleared_near;
+      if (far != 1.0 - cleared_near)
+        active.t_out = t_at(ray, x, y, std::clamp(far - toward_eye * depth_margin(options_.depth, far), 0.0, 1.0)) + spacing;
+      else
+        active.t_out = kInf;
       limits_.t_first[i] = active.t_in;
       limits_.t_last[i] = active.t_out;
       image.at(x, y) = raycast::trace_ray(*grid_, setup, ray, work, rays, active);

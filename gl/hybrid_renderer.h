@@ -29,7 +29,7 @@ struct HybridOptions {
   HybridCulling culling = HybridCulling::kConservative;
   float alpha_threshold = 0.0f;       // cull opacity at or below this
   std::optional<TransferFunction> culling_transfer_function;  // default: the shading one, 8-bit
-  DepthFormat depth = DepthFormat::kDepth32f;
+  DepthFormat depth = DepthFormat::kDepth32f;  // float depth is written reversed (near 1, far 0)
   bool far_pass = true;               // second pass for the last hit
   bool preview = false;               // return the texture pass's image, cast no ray
   double far_over_near = 0.0;         // > 1: near plane at far / this (depth-precision studies)
@@ -42,7 +42,12 @@ HybridOptions parse_hybrid_options(const MethodOptions& options);
 // Per-pixel ray limits found by the texture pass, in world units along the pixel ray.
 struct RayLimits {
   std::vector<float> near_depth, far_depth;  // window depth, row 0 on top (far: empty without it)
-  std::vector<double> t_first, t_last;       // conservative: -inf/+inf where unbounded, NaN: no ray
+  std::vector<double> t_hit;                 // the nearest kept sample, unprojected as read (NaN: none)
+  std::vector<double> t_first, t_last;       // what the ray sampled: t_hit less the margins, and the
+                                             // far end (+inf without the far pass); NaN: no ray
+  // The culling planes: dot(x, normal) = offset + k * spacing (world), to find exact hits.
+  glm::dvec3 plane_normal{0.0};
+  double plane_offset = 0.0, plane_spacing = 0.0;
 };
 
 class HybridRenderer final : public Renderer {
@@ -63,6 +68,7 @@ class HybridRenderer final : public Renderer {
     std::vector<float> back_to_front;  // triangles, world xyz
     std::size_t slices = 0;
     glm::dvec3 normal{0.0};            // plane normal, world
+    double offset = 0.0;               // planes: dot(x, normal) = offset + k * spacing
     double spacing = 0.0;              // plane spacing along the normal, world
   };
   Geometry slice_geometry(const View& view) const;

@@ -18,6 +18,7 @@
   X(glIsEnabled, PFNGLISENABLEDPROC)                                         \
   X(glBlendFunc, PFNGLBLENDFUNCPROC)                                         \
   X(glBlendEquation, PFNGLBLENDEQUATIONPROC)                                 \
+  X(glClipControl, PFNGLCLIPCONTROLPROC)                                     \
   X(glClearColor, PFNGLCLEARCOLORPROC)                                       \
   X(glDepthFunc, PFNGLDEPTHFUNCPROC)                                         \
   X(glDepthMask, PFNGLDEPTHMASKPROC)                                         \
@@ -109,6 +110,7 @@ void load_functions(GetProcAddress get_proc, const std::string& context_name);
 #define glBlendFunc ::hvr::gl::hvr_glBlendFunc
 #define glBlendEquation ::hvr::gl::hvr_glBlendEquation
 #define glClearColor ::hvr::gl::hvr_glClearColor
+#define glClipControl ::hvr::gl::hvr_glClipControl
 #define glDepthFunc ::hvr::gl::hvr_glDepthFunc
 #define glDepthMask ::hvr::gl::hvr_glDepthMask
 #define glClearDepth ::hvr::gl::hvr_glClearDepth

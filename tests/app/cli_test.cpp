@@ -125,4 +125,22 @@ TEST(Cli, CompareReportsTheReferenceError) {
   EXPECT_THAT(r.out, HasSubstr("errors against: raycast-analytic"));
 }
 
+// The hybrid method from the command line: --stats carries the paper's Table 1 columns, and compare
+// lists it against the full ray cast at its own step, where it must be exact (docs/hybrid.md; the
+// image tests hold it to 1/255, so a non-zero RMSE here would be a regression, not noise).
+TEST(Cli, HybridStatsAndCompare) {
+  const Result info = run("info --gl", "hybrid-info");
+  if (info.code != 0 || info.out.find("OpenGL") == std::string::npos) GTEST_SKIP() << "no GL context: " << info.err;
+  const Result r = run("render --method hybrid --set image.width=48 --set image.height=48 --stats", "hybrid-render");
+  ASSERT_EQ(r.code, 0) << r.err;
+  for (const char* key : {"\"texture\"", "\"readback\"", "\"rays\":", "\"tables\"", "\"slices\""})
+    EXPECT_THAT(r.out, HasSubstr(key));
+  const Result c = run("compare --methods hybrid --reference raycast --reference-step 0.25 --set image.width=48 "
+                       "--set image.height=48 --frames 1",
+                       "hybrid-compare");
+  ASSERT_EQ(c.code, 0) << c.err;
+  EXPECT_THAT(c.out, HasSubstr("hybrid"));
+  EXPECT_THAT(c.out, HasSubstr("0.000      0.00      inf"));  // rmse, max, PSNR
+}
+
 }  // namespace
