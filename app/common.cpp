@@ -10,12 +10,14 @@
 #include "core/json_reader.h"
 #include "gl/slice3d_renderer.h"
 #include "raycast/structured_raycaster.h"
+#include "sweep/sweep_renderer.h"
 
 namespace hvr::app {
 
 void register_all_methods() {
   raycast::register_methods();
   gl::register_methods();
+  sweep::register_methods();
 }
 
 Scene load_scene_or_default(const std::string& path, const std::vector<std::string>& overrides) {

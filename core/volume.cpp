@@ -147,26 +147,28 @@ std::vector<float> normalised_samples(const Volume& volume, const ValueWindow& w
   return out;
 }
 
+glm::vec3 central_difference_gradient(const std::vector<float>& s, glm::ivec3 dims, glm::dvec3 spacing, glm::ivec3 at) {
+  const auto index = [&](const glm::ivec3& v) {
+    return (static_cast<std::size_t>(v.z) * dims.y + v.y) * dims.x + v.x;
+  };
+  glm::vec3 d(0.0f);
+  for (int axis = 0; axis < 3; ++axis) {
+    glm::ivec3 lo = at, hi = at;
+    if (lo[axis] > 0) --lo[axis];
+    if (hi[axis] < dims[axis] - 1) ++hi[axis];
+    const int n = hi[axis] - lo[axis];
+    if (n > 0) d[axis] = static_cast<float>((s[index(hi)] - s[index(lo)]) / (n * spacing[axis]));
+  }
+  return d;
+}
+
 std::vector<glm::vec3> central_difference_gradients(const std::vector<float>& s, glm::ivec3 dims,
                                                     glm::dvec3 spacing) {
   std::vector<glm::vec3> g(s.size());
-  const auto index = [&](int i, int j, int k) {
-    return (static_cast<std::size_t>(k) * dims.y + j) * dims.x + i;
-  };
+  std::size_t n = 0;
   for (int k = 0; k < dims.z; ++k)
     for (int j = 0; j < dims.y; ++j)
-      for (int i = 0; i < dims.x; ++i) {
-        glm::vec3 d(0.0f);
-        for (int axis = 0; axis < 3; ++axis) {
-          glm::ivec3 lo(i, j, k), hi(i, j, k);
-          if (lo[axis] > 0) --lo[axis];
-          if (hi[axis] < dims[axis] - 1) ++hi[axis];
-          const int n = hi[axis] - lo[axis];
-          if (n > 0)
-            d[axis] = static_cast<float>((s[index(hi.x, hi.y, hi.z)] - s[index(lo.x, lo.y, lo.z)]) / (n * spacing[axis]));
-        }
-        g[index(i, j, k)] = d;
-      }
+      for (int i = 0; i < dims.x; ++i) g[n++] = central_difference_gradient(s, dims, spacing, {i, j, k});
   return g;
 }
 

@@ -92,6 +92,9 @@ struct ValueWindow {
 // its ends, which is what a window means).
 std::vector<float> normalised_samples(const Volume& volume, const ValueWindow& window);
 
+// The same at one voxel, for methods that keep no gradient volume (sweep's smooth normals).
+glm::vec3 central_difference_gradient(const std::vector<float>& samples, glm::ivec3 dims, glm::dvec3 spacing,
+                                      glm::ivec3 at);
 // Central differences of normalised samples (x fastest) at every voxel, one-sided at the faces,
 // in normalised units per world length (divided by the spacing): the gradients every shaded method
 // interpolates.

@@ -3,7 +3,7 @@
 find_library(HVR_EGL_LIBRARY EGL REQUIRED)
 find_path(HVR_GL_INCLUDE_DIR GL/glcorearb.h REQUIRED)
 
-set(HVR_SHADERS slice3d.vert slice3d.frag slice2d.frag fillrate.frag cull.frag)
+set(HVR_SHADERS slice3d.vert slice3d.frag slice2d.frag fillrate.frag cull.frag sweep.vert sweep.frag)
 set(embedded ${CMAKE_CURRENT_BINARY_DIR}/embedded_shaders.cpp)
 list(TRANSFORM HVR_SHADERS PREPEND ${PROJECT_SOURCE_DIR}/shaders/ OUTPUT_VARIABLE shader_paths)
 list(JOIN HVR_SHADERS ":" shader_list)  # a ";" would end the shell command

@@ -1,0 +1,65 @@
+// sweep: textured sweep-planes (002 §2, §3, §5). For each scanline the plane through its rays is
+// cut out of the 3D texture and drawn in an adjusted projection whose framebuffer rows are the
+// samples along the rays; the buffer is read back and composited in software (DVR), or searched
+// for the first iso crossing and shaded (iso). The GPU only resamples.
+#pragma once
+
+#include <memory>
+#include <optional>
+#include <vector>
+
+#include "core/renderer.h"
+#include "gl/context.h"
+#include "gl/objects.h"
+#include "gl/shaders.h"
+#include "raycast/ray_march.h"
+
+namespace hvr::sweep {
+
+enum class Resampling { kGpu, kCpu };             // texture unit, or the same samples on the CPU
+enum class Normals { kSmooth, kBuffer, kGradientTexture };
+
+struct SweepOptions {
+  double step = 0.25;                   // sample spacing along the rays, reference lengths
+  double early_termination = 1.0;       // DVR: stop a ray at this opacity (1: off)
+  Resampling resampling = Resampling::kGpu;
+  Normals normals = Normals::kSmooth;   // iso: grid-gradient interpolation, buffer differences, or a gradient texture
+  int batch = 16;                       // scanlines per framebuffer read
+  bool perspective_correction = true;   // false: linear screen-space interpolation (002 §5's caveat)
+  int threads = 0;
+  gl::ContextKind context = gl::ContextKind::kAuto;
+};
+
+SweepOptions parse_sweep_options(const MethodOptions& options);
+
+class SweepRenderer final : public Renderer {
+ public:
+  explicit SweepRenderer(const SweepOptions& options);
+  std::string_view name() const override { return "sweep"; }
+  // The 3D texture (GPU resampling: the normalised scalar, or gradient and scalar for the
+  // gradient-texture normals); the CPU grid for CPU resampling and shaded DVR. No gradient volume
+  // for smooth or buffer normals: grid gradients are made per scanline, where a hit needs them.
+  void prepare(const Scene& scene) override;
+  Image render(const View& view, FrameStats& stats) override;
+
+ private:
+  struct Frame;  // one frame's sweep geometry (sweep_renderer.cpp)
+  void resample_gpu(const Frame& f, int first, int count, std::vector<float>& out);
+  void resample_cpu(const Frame& f, int first, int count, std::vector<float>& out) const;
+
+  std::shared_ptr<gl::Context> context_;  // GPU resampling only; first member: created first, destroyed last
+  SweepOptions options_;
+  const Scene* scene_ = nullptr;
+  std::optional<raycast::GridField> grid_;  // samples (CPU resampling, smooth normals), gradients if shaded DVR
+  std::optional<gl::ShaderVariants> programs_;
+  std::optional<gl::Texture> volume_, target_;
+  std::optional<gl::Framebuffer> framebuffer_;
+  std::optional<gl::VertexArray> vertex_array_;
+  std::optional<gl::Buffer> vertices_;
+  int target_width_ = 0, target_height_ = 0;
+  bool empty_domain_ = false;
+};
+
+void register_methods();
+
+}  // namespace hvr::sweep
