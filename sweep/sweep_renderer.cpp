@@ -256,6 +256,7 @@ Image SweepRenderer::render(const View& frame_view, FrameStats& stats) {
   HVR_CHECK(scene_ != nullptr);
   const Scene& scene = *scene_;
   Image image(frame_view.width, frame_view.height, scene.background);
+  hit_t_.assign(static_cast<std::size_t>(frame_view.width) * frame_view.height, std::numeric_limits<double>::quiet_NaN());
   if (empty_domain_) return image;
   const auto start = Clock::now();
   const Volume& volume = *scene.volume;
@@ -506,6 +507,7 @@ Image SweepRenderer::render(const View& frame_view, FrameStats& stats) {
         glm::vec3 color = settings.iso_color;
         if (settings.shading) color = raycast::shade(color, g, -glm::vec3(ray.direction), settings);
         image.at(x, y) = glm::vec4(color, 1.0f);
+        hit_t_[static_cast<std::size_t>(y) * view.width + x] = h.t;
       }
     }
     grad_ms += ms_between(t2, Clock::now());

@@ -42,6 +42,9 @@ class SweepRenderer final : public Renderer {
   void prepare(const Scene& scene) override;
   Image render(const View& view, FrameStats& stats) override;
 
+  // Iso mode: the last frame's hit per pixel, as t along the pixel ray (NaN: none). For tests.
+  const std::vector<double>& last_hits() const { return hit_t_; }
+
  private:
   struct Frame;  // one frame's sweep geometry (sweep_renderer.cpp)
   void resample_gpu(const Frame& f, int first, int count, std::vector<float>& out);
@@ -57,6 +60,7 @@ class SweepRenderer final : public Renderer {
   std::optional<gl::VertexArray> vertex_array_;
   std::optional<gl::Buffer> vertices_;
   int target_width_ = 0, target_height_ = 0;
+  std::vector<double> hit_t_;
   bool empty_domain_ = false;
 };
 
