@@ -66,6 +66,9 @@ SweepOptions parse_sweep_options(const MethodOptions& options) {
   o.normals = normals == "smooth" ? Normals::kSmooth : normals == "buffer" ? Normals::kBuffer : Normals::kGradientTexture;
   o.batch = r.integer("batch", o.batch, 1, 4096);
   o.perspective_correction = r.boolean("perspective_correction", o.perspective_correction);
+  const std::string transparent = r.choice("transparent", "none", {"none", "zbuffer", "software"});
+  o.transparent = transparent == "none" ? Transparent::kNone : transparent == "zbuffer" ? Transparent::kZbuffer : Transparent::kSoftware;
+  o.slice_step = r.number("slice_step", o.slice_step, 1e-3, 16.0);
   r.finish();
   o.threads = options.threads;
   o.context = gl::parse_context_kind(options.gl, "--gl");
@@ -82,15 +85,18 @@ void SweepRenderer::prepare(const Scene& scene) {
   if (options_.normals == Normals::kBuffer && scene.camera.projection == Projection::kPerspective)
     throw InputError(scene.file + ": method.normals: \"buffer\" differences need the orthographic sweep's regular "
                      "buffer grid (use smooth or gradient_texture)");
+  if (options_.transparent != Transparent::kNone && scene.mode != Mode::kIso)
+    throw InputError(scene.file + ": method.transparent: is for iso mode (material in front of the surface)");
   empty_domain_ = glm::any(glm::lessThan(volume.dims(), glm::ivec3(2)));
   if (empty_domain_) return;
   const bool gpu = options_.resampling == Resampling::kGpu;
+  const bool zbuffer = options_.transparent == Transparent::kZbuffer;
   const bool gradient_texture = options_.normals == Normals::kGradientTexture && scene.mode == Mode::kIso;
   // Grid gradients as a volume only where every sample may need one: shaded DVR, or the CPU
   // version of the gradient texture. Smooth normals make theirs per scanline.
   const bool gradients = (scene.mode == Mode::kDvr && scene.shading.enabled) || (gradient_texture && !gpu);
   grid_.emplace(volume, scene.window, gradients);
-  if (!gpu) return;
+  if (!gpu && !zbuffer) return;
   if (!context_) context_ = gl::shared_context(options_.context);
   context_->make_current();
   const glm::ivec3 d = volume.dims();
@@ -98,6 +104,22 @@ void SweepRenderer::prepare(const Scene& scene) {
   if (d.x > limit || d.y > limit || d.z > limit)
     throw InputError(scene.volume_name + ": exceeds the driver's 3D texture limit " + std::to_string(limit) +
                      " (sweep does not brick)");
+  if (!gpu) {  // CPU resampling with the z-buffer pass: only the pass's objects
+    vertex_array_.emplace();
+    vertices_.emplace();
+    slice_programs_.emplace("slice3d.vert", "slice3d.frag");
+    transfer_function_.emplace();
+    pass_color_.emplace();
+    pass_depth_.emplace();
+    pass_framebuffer_.emplace();
+    scalar_.emplace();
+    glBindTexture(GL_TEXTURE_3D, scalar_->id());
+    glPixelStorei(GL_UNPACK_ALIGNMENT, 1);
+    glTexImage3D(GL_TEXTURE_3D, 0, GL_R32F, d.x, d.y, d.z, 0, GL_RED, GL_FLOAT, grid_->samples().data());
+    gl::set_texture_parameters(GL_TEXTURE_3D, GL_LINEAR);
+    gl::check("sweep: upload the scalar for the z-buffer pass");
+    return;
+  }
   programs_.emplace("sweep.vert", "sweep.frag");
   volume_.emplace();
   target_.emplace();
@@ -116,10 +138,26 @@ void SweepRenderer::prepare(const Scene& scene) {
     for (std::size_t i = 0; i < s.size(); ++i) packed[i] = glm::vec4(g[i], s[i]);
     glTexImage3D(GL_TEXTURE_3D, 0, GL_RGBA32F, d.x, d.y, d.z, 0, GL_RGBA, GL_FLOAT, packed.data());
   } else {
-    glTexImage3D(GL_TEXTURE_3D, 0, GL_R32F, d.x, d.y, d.z, 0, GL_RED, GL_FLOAT, s.data());
+      glTexImage3D(GL_TEXTURE_3D, 0, GL_R32F, d.x, d.y, d.z, 0, GL_RED, GL_FLOAT, s.data());
   }
   gl::set_texture_parameters(GL_TEXTURE_3D, GL_LINEAR);
   gl::check("sweep: upload the volume");
+  if (zbuffer) {
+    // The second pass slices the scalar itself (slice3d's shaders): its own texture only when the
+    // sweep's holds gradients.
+    slice_programs_.emplace("slice3d.vert", "slice3d.frag");
+    transfer_function_.emplace();
+    pass_color_.emplace();
+    pass_depth_.emplace();
+    pass_framebuffer_.emplace();
+    if (gradient_texture) {
+      scalar_.emplace();
+      glBindTexture(GL_TEXTURE_3D, scalar_->id());
+      glTexImage3D(GL_TEXTURE_3D, 0, GL_R32F, d.x, d.y, d.z, 0, GL_RED, GL_FLOAT, s.data());
+      gl::set_texture_parameters(GL_TEXTURE_3D, GL_LINEAR);
+      gl::check("sweep: upload the scalar for the z-buffer pass");
+    }
+  }
 }
 
 // Draws `count` scanlines from `first` into one framebuffer, each in its own band of rows, and
@@ -252,6 +290,102 @@ void SweepRenderer::resample_cpu(const Frame& f, int first, int count, std::vect
     }
 }
 
+// 002 §6's optimised path: the surface image and its depth go into a framebuffer, then an ordinary
+// back-to-front 3D-texture pass (slice3d's shaders, slices on the ray caster's lattice) adds the
+// semi-transparent material; the depth test drops every fragment behind the surface.
+Image SweepRenderer::zbuffer_pass(const Frame& f, const Image& surface) {
+  const Scene& scene = *scene_;
+  const Volume& volume = *scene.volume;
+  const View& view = f.view;
+  const int w = view.width, h = view.height;
+  std::vector<glm::vec4> color(static_cast<std::size_t>(w) * h);
+  std::vector<float> depth(color.size(), 1.0f);
+  for (int y = 0; y < h; ++y)
+    for (int x = 0; x < w; ++x) {
+      const std::size_t gl_index = static_cast<std::size_t>(h - 1 - y) * w + x;  // GL rows: bottom first
+      color[gl_index] = surface.at(x, y);
+      const double t = hit_t_[static_cast<std::size_t>(y) * w + x];
+      if (std::isnan(t)) {
+        color[gl_index] = scene.background;
+        continue;
+      }
+      const Ray ray = view.pixel_ray(x + 0.5, y + 0.5);
+      const glm::dvec4 clip = f.clip_from_world * glm::dvec4(ray.origin + t * ray.direction, 1.0);
+      depth[gl_index] = static_cast<float>(0.5 * (clip.z / clip.w) + 0.5);
+    }
+  glBindTexture(GL_TEXTURE_2D, pass_color_->id());
+  glTexImage2D(GL_TEXTURE_2D, 0, GL_RGBA32F, w, h, 0, GL_RGBA, GL_FLOAT, color.data());
+  gl::set_texture_parameters(GL_TEXTURE_2D, GL_NEAREST);
+  glBindTexture(GL_TEXTURE_2D, pass_depth_->id());
+  glTexImage2D(GL_TEXTURE_2D, 0, GL_DEPTH_COMPONENT32F, w, h, 0, GL_DEPTH_COMPONENT, GL_FLOAT, depth.data());
+  gl::set_texture_parameters(GL_TEXTURE_2D, GL_NEAREST);
+  glBindFramebuffer(GL_FRAMEBUFFER, pass_framebuffer_->id());
+  glFramebufferTexture2D(GL_FRAMEBUFFER, GL_COLOR_ATTACHMENT0, GL_TEXTURE_2D, pass_color_->id(), 0);
+  glFramebufferTexture2D(GL_FRAMEBUFFER, GL_DEPTH_ATTACHMENT, GL_TEXTURE_2D, pass_depth_->id(), 0);
+  if (glCheckFramebufferStatus(GL_FRAMEBUFFER) != GL_FRAMEBUFFER_COMPLETE)
+    throw gl::GlError("sweep: the z-buffer pass's framebuffer is incomplete");
+  const GLenum buffers[] = {GL_COLOR_ATTACHMENT0};
+  glDrawBuffers(1, buffers);
+  glViewport(0, 0, w, h);
+  glEnable(GL_DEPTH_TEST);
+  glDepthFunc(GL_LESS);
+  glDepthMask(GL_FALSE);
+  glEnable(GL_BLEND);
+  glBlendEquation(GL_FUNC_ADD);
+  glBlendFunc(GL_ONE, GL_ONE_MINUS_SRC_ALPHA);  // "over", back to front, associated colour
+
+  const GLuint p = slice_programs_
+                       ->get({{"HVR_MIP", false}, {"HVR_PRE", false}, {"HVR_SHADING", false},
+                              {"HVR_CORRECTED_TABLE", false}, {"HVR_ALPHA_TEST", true}})
+                       .id();
+  glUseProgram(p);
+  constexpr int kTable = 4096;
+  gl::upload_transfer_function(*transfer_function_, scene.transfer_function, kTable);
+  gl::set_common_uniforms(p, view, scene, gl::ValueMapping{1.0f, 0.0f}, kTable, 0.0f);
+  const double step = options_.slice_step * scene.reference_length;
+  glUniform1f(glGetUniformLocation(p, "u_step_over_reference"), static_cast<float>(options_.slice_step));
+  const gl::BrickExtent all{glm::ivec3(0), volume.dims() - 1};
+  gl::set_brick_uniforms(p, volume, all);
+  const gl::BrickBoxes boxes = gl::brick_boxes(volume, all);
+  const glm::dvec3 n(volume.dims());
+  const glm::dvec3 scale = 1.0 / (volume.spacing() * n), offset = (-boxes.lo / volume.spacing() + 0.5) / n;
+  glUniform3f(glGetUniformLocation(p, "u_texture_from_world_scale"), float(scale.x), float(scale.y), float(scale.z));
+  glUniform3f(glGetUniformLocation(p, "u_texture_from_world_offset"), float(offset.x), float(offset.y), float(offset.z));
+  glUniform1i(glGetUniformLocation(p, "u_volume"), 0);
+  glUniform1i(glGetUniformLocation(p, "u_transfer_function"), 1);
+  glActiveTexture(GL_TEXTURE0);
+  glBindTexture(GL_TEXTURE_3D, scalar_ ? scalar_->id() : volume_->id());
+  glActiveTexture(GL_TEXTURE1);
+  glBindTexture(GL_TEXTURE_2D, transfer_function_->id());
+  std::vector<float> vertices;
+  double b_min = 1e300, b_max = -1e300;
+  for (int c = 0; c < 8; ++c) {
+    const glm::dvec3 q((c & 1) ? boxes.cut_hi.x : boxes.cut_lo.x, (c & 2) ? boxes.cut_hi.y : boxes.cut_lo.y,
+                       (c & 4) ? boxes.cut_hi.z : boxes.cut_lo.z);
+    b_min = std::min(b_min, glm::dot(q - view.eye, view.forward));
+    b_max = std::max(b_max, glm::dot(q - view.eye, view.forward));
+  }
+  const double e0 = glm::dot(view.eye, view.forward);
+  for (double k = std::floor(b_max / step); k * step >= b_min; k -= 1.0)  // back to front, t = k * step
+    gl::append_plane_polygon(boxes.cut_lo, boxes.cut_hi, view.forward, e0 + k * step, view.right, view.up, vertices);
+  glBindVertexArray(vertex_array_->id());
+  glBindBuffer(GL_ARRAY_BUFFER, vertices_->id());
+  glBufferData(GL_ARRAY_BUFFER, static_cast<GLsizeiptr>(vertices.size() * sizeof(float)), vertices.data(), GL_STREAM_DRAW);
+  glEnableVertexAttribArray(0);
+  glVertexAttribPointer(0, 3, GL_FLOAT, GL_FALSE, 3 * sizeof(float), nullptr);
+  glDrawArrays(GL_TRIANGLES, 0, static_cast<GLsizei>(vertices.size() / 3));
+  glPixelStorei(GL_PACK_ALIGNMENT, 1);
+  glReadPixels(0, 0, w, h, GL_RGBA, GL_FLOAT, color.data());
+  glDepthMask(GL_TRUE);
+  glDisable(GL_DEPTH_TEST);
+  glDisable(GL_BLEND);
+  gl::check("sweep: z-buffer pass, " + std::to_string(vertices.size() / 9) + " triangles");
+  Image out(w, h);
+  for (int y = 0; y < h; ++y)
+    for (int x = 0; x < w; ++x) out.at(x, y) = color[static_cast<std::size_t>(h - 1 - y) * w + x];
+  return out;
+}
+
 Image SweepRenderer::render(const View& frame_view, FrameStats& stats) {
   HVR_CHECK(scene_ != nullptr);
   const Scene& scene = *scene_;
@@ -261,7 +395,8 @@ Image SweepRenderer::render(const View& frame_view, FrameStats& stats) {
   const auto start = Clock::now();
   const Volume& volume = *scene.volume;
   const bool gpu = options_.resampling == Resampling::kGpu;
-  if (gpu) context_->make_current();
+  const bool zbuffer = options_.transparent == Transparent::kZbuffer;
+  if (gpu || zbuffer) context_->make_current();
   const bool iso = scene.mode == Mode::kIso;
   if (scene.shading.enabled && !iso && !grid_->has_gradients())
     throw InputError(scene.file + ": shading: turned on after prepare (the gradients are made there)");
@@ -360,6 +495,9 @@ Image SweepRenderer::render(const View& frame_view, FrameStats& stats) {
     double t = 0;
   };
   std::vector<Hit> hits;
+  // Iso with software transparency: the material in front of each pixel's surface.
+  const bool software_front = iso && options_.transparent == Transparent::kSoftware;
+  std::vector<glm::vec4> fronts;
   for (int first = f.y0; first < f.y0 + f.scanlines; first += batch) {
     const int count = std::min(batch, f.y0 + f.scanlines - first);
     const int s0 = std::max(0, first - halo), s1 = std::min(view.height, first + count + halo);
@@ -372,12 +510,39 @@ Image SweepRenderer::render(const View& frame_view, FrameStats& stats) {
     auto value = [&](int b, int j, int i) {
       return buffer[((static_cast<std::size_t>(b) * f.rows + j) * f.columns + i) * f.channels + (f.channels - 1)];
     };
+    // Front to back over rows [j_first, j_end) of column i of buffer scanline bb, up to t_end: each
+    // sample stands for the part of [t_in, t_end] nearer to it than to its neighbours (the
+    // reference's weights: a full step inside, partial at the ends).
+    auto composite = [&](int bb, int i, int j_first, int j_end, double t_in, double t_end, double inv_cos,
+                         const raycast::IndexRay& ir, const glm::vec3& to_viewer, std::uint64_t& n) {
+      glm::vec4 acc(0.0f);
+      for (int j = j_first; j < j_end && acc.a < settings.early_termination; ++j) {
+        const double t = f.t(j, inv_cos);
+        if (t > t_end) break;
+        const float v = value(bb, j, i);
+        ++n;
+        if (v == kNoSample) continue;
+        glm::vec4 c = tf.evaluate(v);
+        if (c.a <= 0.0f) continue;
+        const double lo = j == j_first ? t_in : 0.5 * (f.t(j - 1, inv_cos) + t);
+        const double mid = j + 1 == j_end ? t_end : 0.5 * (t + f.t(j + 1, inv_cos));
+        const double hi = std::min(mid, t_end);
+        if (settings.shading && !iso)  // in front of an iso-surface the material is unshaded (002 §6)
+          c = glm::vec4(raycast::shade(glm::vec3(c), grid_->gradient(ir.origin + t * ir.direction), to_viewer, settings), c.a);
+        const bool full = !f.perspective && j != j_first && j + 1 != j_end && hi == mid;
+        acc += (1.0f - acc.a) * (full ? settings.full_step.segment(c) : associated_segment(c, static_cast<float>(hi - lo) * inv_ref));
+      }
+      return acc;
+    };
     hits.assign(static_cast<std::size_t>(count) * f.columns, Hit{});
+    fronts.assign(software_front ? hits.size() : 0, glm::vec4(0.0f));
     std::uint64_t batch_samples = 0, batch_rays = 0;
-#pragma omp parallel for schedule(dynamic, 1) num_threads(threads) reduction(+ : batch_samples, batch_rays)
-    for (int b = 0; b < count; ++b) {
+    // One task per pixel of the batch (scanlines times columns), so small batches use every thread.
+#pragma omp parallel for schedule(dynamic, 64) num_threads(threads) reduction(+ : batch_samples, batch_rays)
+    for (int task = 0; task < count * f.columns; ++task) {
+      const int b = task / f.columns, i = task % f.columns;
       const int y = first + b, bb = y - s0;
-      for (int i = 0; i < f.columns; ++i) {
+      {
         const int x = f.x0 + i;
         const Ray ray = view.pixel_ray(x + 0.5, y + 0.5);
         const raycast::IndexRay ir = raycast::index_ray(ray, volume.origin(), volume.spacing());
@@ -397,24 +562,9 @@ Image SweepRenderer::render(const View& frame_view, FrameStats& stats) {
           if (j_end < f.rows && f.t(j_end, inv_cos) <= chord.t_out) ++j_end;
         }
         if (j_first >= j_end) continue;
+        const glm::vec3 to_viewer = -glm::vec3(ray.direction);
         if (!iso) {
-          // Front to back, each sample standing for the part of the chord nearer to it than to its
-          // neighbours (the reference's weights: a full step inside, partial at the chord's ends).
-          glm::vec4 acc(0.0f);
-          const glm::vec3 to_viewer = -glm::vec3(ray.direction);
-          for (int j = j_first; j < j_end && acc.a < settings.early_termination; ++j) {
-            const float v = value(bb, j, i);
-            ++batch_samples;
-            if (v == kNoSample) continue;
-            const double t = f.t(j, inv_cos);
-            const double lo = j == j_first ? chord.t_in : 0.5 * (f.t(j - 1, inv_cos) + t);
-            const double hi = j + 1 == j_end ? chord.t_out : 0.5 * (t + f.t(j + 1, inv_cos));
-            glm::vec4 c = tf.evaluate(v);
-            if (c.a <= 0.0f) continue;
-            if (settings.shading) c = glm::vec4(raycast::shade(glm::vec3(c), grid_->gradient(ir.origin + t * ir.direction), to_viewer, settings), c.a);
-            const bool full = !f.perspective && j != j_first && j + 1 != j_end;
-            acc += (1.0f - acc.a) * (full ? settings.full_step.segment(c) : associated_segment(c, static_cast<float>(hi - lo) * inv_ref));
-          }
+          const glm::vec4 acc = composite(bb, i, j_first, j_end, chord.t_in, chord.t_out, inv_cos, ir, to_viewer, batch_samples);
           image.at(x, y) = acc + (1.0f - acc.a) * scene.background;
         } else {
           // The first change of inside-ness from the chord's first sample, linearly placed.
@@ -437,6 +587,13 @@ Image SweepRenderer::render(const View& frame_view, FrameStats& stats) {
               break;
             }
             prev = v;
+          }
+          if (software_front) {
+            const Hit& h = hits[static_cast<std::size_t>(b) * f.columns + i];
+            const glm::vec4 acc = composite(bb, i, j_first, j_end, chord.t_in, h.row >= 0 ? h.t : chord.t_out, inv_cos, ir,
+                                            to_viewer, batch_samples);
+            fronts[static_cast<std::size_t>(b) * f.columns + i] = acc;
+            if (h.row < 0) image.at(x, y) = acc + (1.0f - acc.a) * scene.background;
           }
         }
       }
@@ -506,11 +663,21 @@ Image SweepRenderer::render(const View& frame_view, FrameStats& stats) {
         }
         glm::vec3 color = settings.iso_color;
         if (settings.shading) color = raycast::shade(color, g, -glm::vec3(ray.direction), settings);
-        image.at(x, y) = glm::vec4(color, 1.0f);
+        glm::vec4 pixel(color, 1.0f);
+        if (software_front) {
+          const glm::vec4 front = fronts[static_cast<std::size_t>(b) * f.columns + i];
+          pixel = front + (1.0f - front.a) * pixel;
+        }
+        image.at(x, y) = pixel;
         hit_t_[static_cast<std::size_t>(y) * view.width + x] = h.t;
       }
     }
     grad_ms += ms_between(t2, Clock::now());
+  }
+  if (zbuffer) {
+    const auto t0 = Clock::now();
+    image = zbuffer_pass(f, image);
+    grpipe_ms += ms_between(t0, Clock::now());
   }
   stats.samples += samples;
   stats.rays += rays;

@@ -18,6 +18,10 @@ namespace hvr::sweep {
 
 enum class Resampling { kGpu, kCpu };             // texture unit, or the same samples on the CPU
 enum class Normals { kSmooth, kBuffer, kGradientTexture };
+// Iso mode with semi-transparent material in front of the surface (002 §6): none; the paper's
+// optimised path (the surface's depth, then an ordinary back-to-front 3D-texture pass with the
+// depth test); or the same composited in software along the sweep buffers.
+enum class Transparent { kNone, kZbuffer, kSoftware };
 
 struct SweepOptions {
   double step = 0.25;                   // sample spacing along the rays, reference lengths
@@ -26,6 +30,8 @@ struct SweepOptions {
   Normals normals = Normals::kSmooth;   // iso: grid-gradient interpolation, buffer differences, or a gradient texture
   int batch = 16;                       // scanlines per framebuffer read
   bool perspective_correction = true;   // false: linear screen-space interpolation (002 §5's caveat)
+  Transparent transparent = Transparent::kNone;
+  double slice_step = 0.25;             // the z-buffer pass's slice spacing, reference lengths
   int threads = 0;
   gl::ContextKind context = gl::ContextKind::kAuto;
 };
@@ -49,6 +55,7 @@ class SweepRenderer final : public Renderer {
   struct Frame;  // one frame's sweep geometry (sweep_renderer.cpp)
   void resample_gpu(const Frame& f, int first, int count, std::vector<float>& out);
   void resample_cpu(const Frame& f, int first, int count, std::vector<float>& out) const;
+  Image zbuffer_pass(const Frame& f, const Image& surface);
 
   std::shared_ptr<gl::Context> context_;  // GPU resampling only; first member: created first, destroyed last
   SweepOptions options_;
@@ -56,6 +63,9 @@ class SweepRenderer final : public Renderer {
   std::optional<raycast::GridField> grid_;  // samples (CPU resampling, smooth normals), gradients if shaded DVR
   std::optional<gl::ShaderVariants> programs_;
   std::optional<gl::Texture> volume_, target_;
+  std::optional<gl::ShaderVariants> slice_programs_;           // the z-buffer pass (slice3d's shaders)
+  std::optional<gl::Texture> scalar_, transfer_function_, pass_color_, pass_depth_;
+  std::optional<gl::Framebuffer> pass_framebuffer_;
   std::optional<gl::Framebuffer> framebuffer_;
   std::optional<gl::VertexArray> vertex_array_;
   std::optional<gl::Buffer> vertices_;

@@ -189,11 +189,33 @@ TEST(Sweep, BatchingChangesOnlyRasterRounding) {
     EXPECT_LE(compare_images(sweep(scene, {{"batch", batch}}).image, one).max_abs_lsb, 0.1) << "batch " << batch;
 }
 
+// 002 §6's optimised path: the surface's depth, then an ordinary back-to-front slicing pass for the
+// semi-transparent material in front of it, against the same material composited in software
+// along the sweep buffers (front to back, the last segment ending at the surface).
+TEST(Sweep, ZbufferHandOffMatchesSoftwareTransparency) {
+  if (auto why = context_missing("auto"); !why.empty()) GTEST_SKIP() << why;
+  const Scene scene = scene_for("marschner-lobb", 41, kOblique, true, true, 0.6f);
+  const SweepRun soft = sweep(scene, {{"transparent", "software"}});
+  const SweepRun slices = sweep(scene, {{"transparent", "zbuffer"}, {"slice_step", 0.25}});
+  const SweepRun opaque = sweep(scene, nlohmann::json::object());
+  // Both sample the lattice t = k * step; they differ where software truncates the last segment at
+  // the surface and slicing gives that slice a whole step (and at the chord's entry, as slice3d
+  // does): up to one step's opacity of the material just in front of the surface. Measured RMSE
+  // 0.79 LSB, interior max 6.1; gates RMSE 1.5 and interior max 16 (slice3d's own gates plus a
+  // step at the surface). And the material must show: the opaque surface alone differs.
+  const Split e = split_error(slices.image, soft.image);
+  EXPECT_LE(e.rmse_lsb, 1.5);
+  EXPECT_LE(e.interior_max_lsb, 16.0);
+  EXPECT_GT(compare_images(opaque.image, soft.image).rmse_lsb, 5.0 * e.rmse_lsb);
+}
+
 TEST(Sweep, BadModesAreInputErrors) {
   Scene scene = scene_for("marschner-lobb", 41, kPerspective, false, true);
   EXPECT_THROW(sweep(scene, {{"normals", "buffer"}, {"resampling", "cpu"}}), InputError);
   scene.mode = Mode::kMip;
   EXPECT_THROW(sweep(scene, {{"resampling", "cpu"}}), InputError);
+  scene.mode = Mode::kDvr;
+  EXPECT_THROW(sweep(scene, {{"resampling", "cpu"}, {"transparent", "software"}}), InputError);
   MethodOptions mo;
   mo.json = {{"normals", "sobel"}};
   EXPECT_THROW(sweep::parse_sweep_options(mo), InputError);
