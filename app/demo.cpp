@@ -90,6 +90,9 @@ void add_demo_command(CLI::App& app) {
         {"hybrid step 0.25", "hybrid", {{"step", 0.25}}},
         {"hybrid step 0.25 paper culling", "hybrid", {{"step", 0.25}, {"culling", "transfer_function"}}},
         {"hybrid preview", "hybrid", {{"preview", true}}},
+        {"sweep step 0.25", "sweep", {{"step", 0.25}}},
+        {"sweep step 0.25 cpu resampling", "sweep", {{"step", 0.25}, {"resampling", "cpu"}}},
+        {"sweep step 0.25 buffer normals", "sweep", {{"step", 0.25}, {"normals", "buffer"}}},
     };
     std::string skipped;  // methods this machine cannot run (no GL context), said in the README
     std::vector<Image> sheet_images;
@@ -110,7 +113,8 @@ void add_demo_command(CLI::App& app) {
       for (std::size_t i = 0; i < settings.size(); ++i) {
         const auto& s = settings[i];
         if (s.method.starts_with("slice") && c.mode == "iso") continue;  // iso-surfaces are gl-iso's
-        if (s.method == "hybrid" && c.mode == "mip") continue;           // dvr and iso only
+        if ((s.method == "hybrid" || s.method == "sweep") && c.mode == "mip") continue;  // dvr and iso only
+        if (s.options.contains("normals") && c.mode != "iso") continue;                 // normals are iso's
         std::cerr << "demo " << c.file << ": " << s.label << " ...\n";
         TimedRender r;
         try {
