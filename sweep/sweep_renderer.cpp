@@ -561,8 +561,20 @@ Image SweepRenderer::render(const View& frame_view, FrameStats& stats) {
           j_end = f.row_at_or_after(chord.t_out, cos);
           if (j_end < f.rows && f.t(j_end, inv_cos) <= chord.t_out) ++j_end;
         }
-        if (j_first >= j_end) continue;
         const glm::vec3 to_viewer = -glm::vec3(ray.direction);
+        if (j_first >= j_end) {
+          // A chord shorter than a step, between two rows: the reference's rule, one sample at its
+          // midpoint standing for the whole chord (taken on the CPU: no buffer row holds it).
+          if (iso) continue;
+          const double t = 0.5 * (chord.t_in + chord.t_out);
+          glm::vec4 c = tf.evaluate(grid_->sample(ir.origin + t * ir.direction));
+          if (settings.shading && c.a > 0.0f)
+            c = glm::vec4(raycast::shade(glm::vec3(c), grid_->gradient(ir.origin + t * ir.direction), to_viewer, settings), c.a);
+          const glm::vec4 acc = associated_segment(c, static_cast<float>(chord.t_out - chord.t_in) * inv_ref);
+          image.at(x, y) = acc + (1.0f - acc.a) * scene.background;
+          ++batch_samples;
+          continue;
+        }
         if (!iso) {
           const glm::vec4 acc = composite(bb, i, j_first, j_end, chord.t_in, chord.t_out, inv_cos, ir, to_viewer, batch_samples);
           image.at(x, y) = acc + (1.0f - acc.a) * scene.background;

@@ -67,18 +67,19 @@ TEST_P(SweepDvr, MatchesTheReferenceAtTheSameStep) {
   const Split e = split_error(r.image, reference);
   const std::string where = "view " + std::to_string(view) + (shaded ? " shaded " : " ") + resampling;
   if (view < 2) {
-    // Orthographic: the buffer rows are the reference's own lattice with its weights, so only the
-    // resampler's float rounding differs inside; at the silhouette the reference takes one
-    // midpoint sample for chords shorter than a step, which have no buffer row. Measured: interior
-    // max 0.01 LSB, RMSE 0.099. Gates: interior 0.5 LSB, RMSE 0.3.
+    // Orthographic: the buffer rows are the reference's own lattice with its weights (and a chord
+    // shorter than a step takes the reference's one midpoint sample), so only the resampler's float
+    // rounding differs, far below an LSB. Measured RMSE < 0.001, max < 0.01 LSB. Gates: RMSE 0.1,
+    // interior max 0.5.
     EXPECT_LE(e.interior_max_lsb, 0.5) << where;
-    EXPECT_LE(e.rmse_lsb, 0.3) << where;
+    EXPECT_LE(e.rmse_lsb, 0.1) << where;
   } else {
     // Perspective: rows uniform in NDC depth (the paper's turned projection), at most one step
     // apart and denser near the eye, against the reference's uniform t: two Riemann sums of the
-    // same integral. Measured RMSE 0.145 LSB; gates RMSE 0.5, interior max 8 LSB (where
-    // Marschner-Lobb's opacity is steepest).
-    EXPECT_LE(e.rmse_lsb, 0.5) << where;
+    // same integral. Measured RMSE 0.035 LSB and max 0.75 unshaded; max 4.1 shaded, where the
+    // specular term changes fastest between the two sets of sample positions. Gates: RMSE 0.2,
+    // interior max 8 LSB.
+    EXPECT_LE(e.rmse_lsb, 0.2) << where;
     EXPECT_LE(e.interior_max_lsb, 8.0) << where;
   }
 }
@@ -94,7 +95,7 @@ TEST(Sweep, PerspectiveNeedsPerspectiveCorrectInterpolation) {
   const Image reference = test::render(scene, "raycast", {{"step", 0.25}});
   const double good = compare_images(sweep(scene, {{"step", 0.25}}).image, reference).rmse_lsb;
   const double bad = compare_images(sweep(scene, {{"step", 0.25}, {"perspective_correction", false}}).image, reference).rmse_lsb;
-  // Measured 0.145 against 11.8 LSB RMSE.
+  // Measured 0.035 against 11.8 LSB RMSE.
   EXPECT_GT(bad, 10.0 * good);
   EXPECT_GT(bad, 2.0);
 }
