@@ -11,6 +11,7 @@ if(NOT CMAKE_BUILD_TYPE)
 endif()
 
 option(HVR_WERROR "Treat warnings as errors (on in CI)" OFF)
+option(HVR_FUZZ "Build the libFuzzer targets in tests/fuzz (clang)" OFF)
 add_compile_options(-Wall -Wextra -Wpedantic -Wshadow -Wconversion -Wno-sign-conversion)
 if(HVR_WERROR)
   add_compile_options(-Werror)

@@ -1,6 +1,7 @@
 #!/usr/bin/env bash
 # hvr developer entry point: installs what the build needs (Debian packages), builds into build/,
-# and runs the main jobs.  Usage: ./dev.sh [build|test|demo|bench|peers|peers-gpu|clean]
+# and runs the main jobs.
+# Usage: ./dev.sh [build|test|sanitize|fuzz [SECONDS]|demo|bench|peers|peers-gpu|clean]
 set -euo pipefail
 cd "$(dirname "${BASH_SOURCE[0]}")"
 
@@ -33,6 +34,57 @@ install_optional() {
   done
 }
 
+# The sanitizer and fuzzing builds: clang with its runtimes and OpenMP.
+clang_packages=(clang libclang-rt-14-dev libomp-14-dev)
+sanitizers="-fsanitize=address,undefined -fno-sanitize-recover=all -fno-omit-frame-pointer"
+
+# clang build in $1 with AddressSanitizer and UndefinedBehaviorSanitizer; extra cmake args follow.
+clang_build() {
+  local dir=$1
+  shift
+  install_missing "${packages[@]}" "${clang_packages[@]}"
+  install_optional "${optional_packages[@]}"
+  cmake -S . -B "$dir" -DCMAKE_BUILD_TYPE=RelWithDebInfo -DCMAKE_C_COMPILER=clang -DCMAKE_CXX_COMPILER=clang++ \
+        -DCMAKE_CXX_FLAGS="$sanitizers" -DCMAKE_EXE_LINKER_FLAGS="$sanitizers" "$@" >/dev/null
+}
+
+# The suites that run under the sanitizers: core, I/O, raycast, the fuzz replays and the command
+# line; the GL suites too (llvmpipe), with Mesa's own allocations suppressed (tests/lsan.supp).
+sanitize() {
+  clang_build build-asan -DHVR_WERROR=OFF
+  cmake --build build-asan -j "$(nproc)"
+  ASAN_OPTIONS="detect_leaks=1:abort_on_error=1:strict_string_checks=1" \
+  LSAN_OPTIONS="suppressions=$PWD/tests/lsan.supp:print_suppressions=0" \
+  UBSAN_OPTIONS="print_stacktrace=1:halt_on_error=1" \
+    ctest --test-dir build-asan --output-on-failure -j "$(nproc)"
+}
+
+# Each libFuzzer target for $1 seconds (default 60), from its seeds and its checked-in corpus;
+# new inputs go to build-fuzz/corpus/<target>, crashes to build-fuzz/artifacts/.
+fuzz() {
+  local seconds=${1:-60}
+  clang_build build-fuzz -DHVR_FUZZ=ON
+  local targets=(nifti nrrd vtk raw scene)
+  cmake --build build-fuzz -j "$(nproc)" --target hvr_fuzz_seeds "${targets[@]/#/fuzz_}"
+  ./build-fuzz/tests/fuzz/hvr_fuzz_seeds build-fuzz/seeds
+  mkdir -p build-fuzz/artifacts
+  local failed=()
+  for t in "${targets[@]}"; do
+    mkdir -p "build-fuzz/corpus/$t"
+    echo "dev.sh fuzz: $t for ${seconds}s" >&2
+    if ! ASAN_OPTIONS="detect_leaks=1" ./build-fuzz/tests/fuzz/fuzz_$t -max_total_time="$seconds" -timeout=20 \
+         -rss_limit_mb=2048 -max_len=4096 -print_final_stats=1 -artifact_prefix="build-fuzz/artifacts/$t-" \
+         "build-fuzz/corpus/$t" "build-fuzz/seeds/$t" "tests/fuzz/corpus/$t" > "build-fuzz/$t.log" 2>&1; then
+      failed+=("$t")
+    fi
+    grep -E "^stat::|ERROR|runtime error|SUMMARY|Test unit written" "build-fuzz/$t.log" >&2 || true
+  done
+  if [ ${#failed[@]} -ne 0 ]; then
+    echo "dev.sh fuzz: findings in ${failed[*]} (inputs in build-fuzz/artifacts/)" >&2
+    return 1
+  fi
+}
+
 build() {
   install_missing "${packages[@]}"
   install_optional "${optional_packages[@]}"
@@ -47,6 +99,8 @@ case "${1:-build}" in
   test)
     build
     ctest --test-dir build --output-on-failure -j "$(nproc)" ;;
+  sanitize) sanitize ;;
+  fuzz) fuzz "${@:2}" ;;
   demo)
     build
     ./build/app/hvr demo -o demo-out ;;
@@ -61,6 +115,6 @@ case "${1:-build}" in
     build
     install_missing python3 python3-vtk9 python3-numpy xvfb xauth
     xvfb-run -a python3 bench/peers/vtk_gpu_peer.py --hvr ./build/app/hvr "${@:2}" ;;
-  clean) rm -rf build demo-out ;;
-  *) echo "usage: ./dev.sh [build|test|demo|bench|peers|peers-gpu|clean]" >&2; exit 2 ;;
+  clean) rm -rf build build-asan build-fuzz demo-out ;;
+  *) echo "usage: ./dev.sh [build|test|sanitize|fuzz [SECONDS]|demo|bench|peers|peers-gpu|clean]" >&2; exit 2 ;;
 esac

@@ -5,13 +5,18 @@
 #include "app/commands.h"
 #include "app/common.h"
 #include "core/errors.h"
+#include "core/memory_budget.h"
 
 int main(int argc, char** argv) {
   CLI::App app{"hvr — headless hybrid volume renderer: every method, one scene, one reference"};
   app.require_subcommand(1);
   app.add_option("--gl", hvr::app::gl_backend(), "OpenGL context for GL methods: auto (EGL, then OSMesa), egl, osmesa")
       ->check(CLI::IsMember({"auto", "egl", "osmesa"}));
-  app.fallthrough();  // so that `hvr render ... --gl egl` reaches the option above
+  app.add_option_function<std::string>(
+         "--memory-budget",
+         [](const std::string& v) { hvr::set_memory_budget(hvr::parse_memory_size(v, "--memory-budget")); },
+         "Largest allocation sized by input (bytes, K/M/G suffix; default HVR_MEMORY_BUDGET or half the RAM)");
+  app.fallthrough();  // so that `hvr render ... --gl egl` reaches the options above
   hvr::app::register_all_methods();
   hvr::app::add_render_command(app);
   hvr::app::add_compare_command(app);

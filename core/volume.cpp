@@ -7,6 +7,7 @@
 #include <sstream>
 
 #include "core/errors.h"
+#include "core/memory_budget.h"
 
 namespace hvr {
 
@@ -58,15 +59,13 @@ Volume::Volume(glm::ivec3 dims, ScalarType type, glm::dvec3 spacing, glm::dvec3 
       throw InputError(out.str());
     }
   }
-  // 65535^3 voxels of 4 bytes fits in 64 bits, but not in memory: refuse past 2^34 bytes.
+  // 65535^3 voxels of 4 bytes fits in 64 bits, but not always in memory: the budget decides.
   const std::size_t count = voxel_count();
   const std::size_t bytes = count * bytes_per_voxel(type);
-  constexpr std::size_t kMaxBytes = std::size_t{1} << 34;
-  if (bytes > kMaxBytes) {
+  {
     std::ostringstream out;
-    out << what << ": " << dims.x << "x" << dims.y << "x" << dims.z << " " << to_string(type)
-        << " needs " << bytes << " bytes, more than the limit of " << kMaxBytes;
-    throw InputError(out.str());
+    out << what << ": " << dims.x << "x" << dims.y << "x" << dims.z << " " << to_string(type);
+    check_memory(bytes, out.str());
   }
   switch (type) {
     case ScalarType::kUint8: data_ = std::vector<std::uint8_t>(count, 0); break;

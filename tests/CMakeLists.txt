@@ -6,7 +6,7 @@ function(hvr_test name)
                                              HVR_BINARY="$<TARGET_FILE:hvr>")
   gtest_discover_tests(${name} DISCOVERY_TIMEOUT 60)
 endfunction()
-hvr_test(core_tests core/volume_test.cpp core/transfer_function_test.cpp core/camera_test.cpp
+hvr_test(core_tests core/volume_test.cpp core/memory_budget_test.cpp core/transfer_function_test.cpp core/camera_test.cpp
          core/metrics_test.cpp core/scene_test.cpp core/io_test.cpp core/phantoms_test.cpp)
 hvr_test(raycast_tests raycast/cell_intersection_test.cpp raycast/raycaster_test.cpp)
 hvr_test(app_tests app/cli_test.cpp)
@@ -15,3 +15,4 @@ hvr_test(gl_tests gl/slice3d_test.cpp gl/slice2d_test.cpp gl/hybrid_test.cpp)
 target_link_libraries(gl_tests PRIVATE hvr_gl)
 hvr_test(sweep_tests sweep/sweep_test.cpp)
 target_link_libraries(sweep_tests PRIVATE hvr_sweep)
+add_subdirectory(fuzz)

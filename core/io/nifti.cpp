@@ -87,6 +87,10 @@ Volume read_nifti(const fs::path& path) {
   // The header was byte-swapped to be readable, so the voxels are in the other byte order.
   layout.endian = swapped != 0 ? (native_endian() == Endian::kLittle ? Endian::kBig : Endian::kLittle)
                                : native_endian();
+  // vox_offset is a float: it must be a whole number of bytes past the 348-byte header (a NaN, a
+  // negative or a huge value is not an offset; casting it would be undefined).
+  if (!(h.vox_offset >= 0.0f && h.vox_offset <= 1e15f) || h.vox_offset != std::floor(h.vox_offset))
+    fail(path, "vox_offset ", h.vox_offset, " is not a byte offset");
   const auto vox_offset = static_cast<std::uint64_t>(h.vox_offset);
   if (is_gzip_name(path)) {
     layout.gzip = true;

@@ -17,6 +17,7 @@
 #include <zlib.h>
 
 #include "core/io/readers.h"
+#include "core/memory_budget.h"
 
 namespace hvr::io {
 namespace detail {
@@ -256,6 +257,8 @@ Volume read_voxels(const fs::path& path, const VolumeHeader& header, const DataL
                                  static_cast<std::uint64_t>(header.dims[1]) *
                                  static_cast<std::uint64_t>(header.dims[2]) *
                                  bytes_per_element(header.type);
+  // The budget first: before the file-size comparison and before a gzip stream is counted.
+  check_memory(expected, path.string() + ": " + describe(header));
   const std::string source =
       layout.file == path ? std::string("file") : "data file \"" + layout.file.string() + "\"";
   auto mismatch = [&](const std::string& holds) {

@@ -143,4 +143,18 @@ TEST(Cli, HybridStatsAndCompare) {
   EXPECT_THAT(c.out, HasSubstr("0.000      0.00      inf"));  // rmse, max, PSNR
 }
 
+// --memory-budget: a scene whose volume does not fit is one input-error line, exit 2, and no file.
+TEST(Cli, MemoryBudgetRefusesLargeVolumes) {
+  const auto png = tmp_dir("budget") / "out.png";
+  std::filesystem::remove(png);
+  const Result r = run("--memory-budget 1M render --set volume.size=100 -o " + png.string(), "budget");
+  EXPECT_EQ(r.code, 2);
+  EXPECT_EQ(lines(r.err), 1) << r.err;
+  EXPECT_THAT(r.err, HasSubstr("memory budget of 1048576"));
+  EXPECT_FALSE(std::filesystem::exists(png));
+  const Result bad = run("--memory-budget lots render -o " + png.string(), "budget-bad");
+  EXPECT_EQ(bad.code, 2);
+  EXPECT_THAT(bad.err, HasSubstr("--memory-budget"));
+}
+
 }  // namespace

@@ -1,5 +1,6 @@
 // Tests for core/io: volume round trips per format, every bad-input case per loader, images.
 #include "core/io/volume_io.h"
+#include "core/memory_budget.h"
 
 #include <algorithm>
 #include <array>
@@ -89,6 +90,12 @@ std::string input_error(const std::function<void()>& f) {
   ADD_FAILURE() << "expected InputError, nothing was thrown";
   return "";
 }
+
+// A fixed memory budget for a test, so that what is refused does not depend on the machine.
+struct ScopedBudget {
+  explicit ScopedBudget(std::uint64_t bytes) { hvr::set_memory_budget(bytes); }
+  ~ScopedBudget() { hvr::set_memory_budget(0); }
+};
 
 // read_volume(path) must fail with one line that starts with the file's name (or its sidecar's,
 // which extends it) and holds `phrase`.
@@ -364,6 +371,7 @@ TEST(VolumeIo, RejectsNiftiBadDimensions) {
 }
 
 TEST(VolumeIo, RejectsNiftiOverVolumeLimit) {
+  const ScopedBudget budget(std::uint64_t{1} << 34);  // 16 GiB whatever this machine has
   const fs::path dir = test_dir();
   NiftiFile file;
   file.dim = {3, 32767, 32767, 17, 1, 1, 1, 1};  // 18.3e9 bytes of uint8 > the 2^34 limit
@@ -371,7 +379,7 @@ TEST(VolumeIo, RejectsNiftiOverVolumeLimit) {
   write_file(path, file.bytes());
   // A sparse file of the right size: the size check passes and Volume's limit must refuse it.
   fs::resize_file(path, 352 + std::uint64_t{32767} * 32767 * 17);
-  expect_rejected(path, "more than the limit");
+  expect_rejected(path, "more than the memory budget");
   fs::remove(path);
 }
 
@@ -641,12 +649,13 @@ TEST(VolumeIo, RejectsNrrdBadSizes) {
 }
 
 TEST(VolumeIo, RejectsNrrdOverVolumeLimit) {
+  const ScopedBudget budget(std::uint64_t{1} << 34);  // 16 GiB whatever this machine has
   const fs::path dir = test_dir();
   const fs::path data = dir / "huge.raw";
   write_file(data, "");
   fs::resize_file(data, std::uint64_t{65535} * 65535 * 5);  // sparse; over the 2^34-byte limit
   expect_nrrd_rejected(dir, "huge.nhdr", with_field(kGoodFields, "sizes", "sizes: 65535 65535 5") + "data file: huge.raw\n",
-                       "", "more than the limit");
+                       "", "more than the memory budget");
   fs::remove(data);
 }
 
@@ -766,11 +775,12 @@ TEST(VolumeIo, RejectsRawBadDims) {
 }
 
 TEST(VolumeIo, RejectsRawOverVolumeLimit) {
+  const ScopedBudget budget(std::uint64_t{1} << 34);  // 16 GiB whatever this machine has
   const fs::path dir = test_dir();
   write_file(dir / "huge.raw.json", R"({"dims": [65535, 65535, 5], "type": "uint8"})");
   write_file(dir / "huge.raw", "");
   fs::resize_file(dir / "huge.raw", std::uint64_t{65535} * 65535 * 5);  // sparse
-  expect_rejected(dir / "huge.raw", "more than the limit");
+  expect_rejected(dir / "huge.raw", "more than the memory budget");
   fs::remove(dir / "huge.raw");
 }
 
@@ -946,11 +956,12 @@ TEST(VolumeIo, RejectsVtkBadGeometry) {
 }
 
 TEST(VolumeIo, RejectsVtkOverVolumeLimit) {
+  const ScopedBudget budget(std::uint64_t{1} << 34);  // 16 GiB whatever this machine has
   const fs::path dir = test_dir();
   const std::string header = vtk_header("BINARY", "65535 65535 5", "unsigned_char");
   write_file(dir / "huge.vtk", header);
   fs::resize_file(dir / "huge.vtk", header.size() + std::uint64_t{65535} * 65535 * 5);  // sparse
-  expect_rejected(dir / "huge.vtk", "more than the limit");
+  expect_rejected(dir / "huge.vtk", "more than the memory budget");
   fs::remove(dir / "huge.vtk");
 }
 

@@ -26,7 +26,7 @@ TEST(Volume, RejectsBadDimensionsAndSpacing) {
               HasSubstr("a.nrrd: dimension x = 0"));
   EXPECT_THAT(message_of([] { Volume(glm::ivec3(4, 65536, 4), ScalarType::kUint8); }), HasSubstr("dimension y = 65536"));
   EXPECT_THAT(message_of([] { Volume(glm::ivec3(65535), ScalarType::kFloat32, glm::dvec3(1), glm::dvec3(0), "big.raw"); }),
-              HasSubstr("big.raw: 65535x65535x65535 float32 needs"));
+              HasSubstr("big.raw: 65535x65535x65535 float32: needs"));
   EXPECT_THAT(message_of([] { Volume(glm::ivec3(4), ScalarType::kUint8, glm::dvec3(1, 0, 1)); }),
               HasSubstr("spacing y = 0"));
   EXPECT_THAT(message_of([] { Volume(glm::ivec3(4), ScalarType::kUint8, glm::dvec3(1, 1, -2)); }),
