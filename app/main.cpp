@@ -5,9 +5,11 @@
 #include "app/commands.h"
 #include "app/common.h"
 #include "core/errors.h"
+#include "core/io/volume_io.h"
 #include "core/memory_budget.h"
 
 int main(int argc, char** argv) {
+  hvr::io::remove_partial_files_on_signals();
   CLI::App app{"hvr — headless hybrid volume renderer: every method, one scene, one reference"};
   app.require_subcommand(1);
   app.add_option("--gl", hvr::app::gl_backend(), "OpenGL context for GL methods: auto (EGL, then OSMesa), egl, osmesa")

@@ -6,7 +6,7 @@ function(hvr_test name)
                                              HVR_BINARY="$<TARGET_FILE:hvr>")
   gtest_discover_tests(${name} DISCOVERY_TIMEOUT 60)
 endfunction()
-hvr_test(core_tests core/volume_test.cpp core/memory_budget_test.cpp core/transfer_function_test.cpp core/camera_test.cpp
+hvr_test(core_tests core/volume_test.cpp core/memory_budget_test.cpp core/atomic_write_test.cpp core/transfer_function_test.cpp core/camera_test.cpp
          core/metrics_test.cpp core/scene_test.cpp core/io_test.cpp core/phantoms_test.cpp)
 hvr_test(raycast_tests raycast/cell_intersection_test.cpp raycast/raycaster_test.cpp)
 hvr_test(app_tests app/cli_test.cpp)

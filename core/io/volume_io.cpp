@@ -10,6 +10,7 @@
 #include <cctype>
 #include <cerrno>
 #include <charconv>
+#include <csignal>
 #include <cstring>
 #include <fstream>
 #include <limits>
@@ -413,9 +414,51 @@ void write_failed(const fs::path& target, std::string_view reason) {
   throw RuntimeError(target.string() + ": cannot write: " + std::string(reason));
 }
 
+namespace {
+
+// Temporary files being written, for the signal handler: fixed slots of plain bytes, because a
+// handler may only use async-signal-safe calls (unlink, signal, raise) and lock-free atomics.
+constexpr int kTempSlots = 64;
+constexpr std::size_t kTempPathBytes = 4096;
+std::atomic<bool> g_slot_used[kTempSlots];
+char g_slot_path[kTempSlots][kTempPathBytes];
+
+int claim_slot(const fs::path& temp) {
+  const std::string s = temp.string();
+  if (s.size() >= kTempPathBytes) return -1;
+  for (int i = 0; i < kTempSlots; ++i) {
+    bool expected = false;
+    if (g_slot_used[i].load() || !g_slot_used[i].compare_exchange_strong(expected, true)) continue;
+    // Mark busy with an empty path first, so the handler never reads a half-copied one.
+    g_slot_path[i][0] = '\0';
+    std::memcpy(&g_slot_path[i][1], s.c_str() + 1, s.size());  // all but the first byte
+    std::atomic_signal_fence(std::memory_order_seq_cst);
+    g_slot_path[i][0] = s[0];
+    return i;
+  }
+  return -1;  // more than 64 at once: still written atomically, just not cleaned up on a signal
+}
+
+void release_slot(int i) {
+  if (i < 0) return;
+  g_slot_path[i][0] = '\0';
+  std::atomic_signal_fence(std::memory_order_seq_cst);
+  g_slot_used[i].store(false);
+}
+
+extern "C" void remove_temp_files_and_reraise(int sig) {
+  for (int i = 0; i < kTempSlots; ++i)
+    if (g_slot_used[i].load() && g_slot_path[i][0] != '\0') ::unlink(g_slot_path[i]);
+  std::signal(sig, SIG_DFL);
+  std::raise(sig);
+}
+
+}  // namespace
+
 void write_atomically(const fs::path& target, bool keep_extension,
                       const std::function<void(const fs::path& temp)>& write) {
   const fs::path temp = temp_path_for(target, keep_extension);
+  const int slot = claim_slot(temp);
   try {
     write(temp);
     std::error_code ec;
@@ -424,8 +467,10 @@ void write_atomically(const fs::path& target, bool keep_extension,
   } catch (...) {
     std::error_code ignored;
     fs::remove(temp, ignored);
+    release_slot(slot);
     throw;
   }
+  release_slot(slot);
 }
 
 }  // namespace detail
@@ -484,6 +529,10 @@ void write_text_atomic(const std::filesystem::path& path, const std::string& tex
     out.close();
     if (!out) detail::write_failed(path, std::strerror(errno));
   });
+}
+
+void remove_partial_files_on_signals() {
+  for (const int sig : {SIGINT, SIGTERM, SIGHUP}) std::signal(sig, detail::remove_temp_files_and_reraise);
 }
 
 }  // namespace hvr::io

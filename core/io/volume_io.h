@@ -31,4 +31,9 @@ Image read_image(const std::filesystem::path& path);
 // Writes `text` to `path` through a temporary file and a rename.
 void write_text_atomic(const std::filesystem::path& path, const std::string& text);
 
+// On SIGINT, SIGTERM or SIGHUP, removes the temporary files being written, then dies of the
+// signal as it would have: an interrupted run leaves neither a partial file under its final name
+// nor a temporary one beside it. The command line installs it first thing.
+void remove_partial_files_on_signals();
+
 }  // namespace hvr::io

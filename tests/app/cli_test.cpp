@@ -5,7 +5,9 @@
 #include <fstream>
 #include <sstream>
 
+#include <signal.h>
 #include <sys/wait.h>
+#include <unistd.h>
 
 #include <gmock/gmock.h>
 #include <gtest/gtest.h>
@@ -155,6 +157,42 @@ TEST(Cli, MemoryBudgetRefusesLargeVolumes) {
   const Result bad = run("--memory-budget lots render -o " + png.string(), "budget-bad");
   EXPECT_EQ(bad.code, 2);
   EXPECT_THAT(bad.err, HasSubstr("--memory-budget"));
+}
+
+// SIGTERM at any moment of a run that writes a large image: afterwards the image is either absent
+// or complete (readable at its full size), and no temporary file is left beside it.
+TEST(Cli, InterruptedRunLeavesNoPartialImage) {
+  const auto dir = tmp_dir("interrupt");
+  const auto exr = dir / "big.exr";
+  bool saw_complete = false, saw_absent = false;
+  for (const int delay_ms : {150, 300, 450, 600, 800, 1000, 1300, 1700}) {
+    std::filesystem::remove(exr);
+    const pid_t pid = fork();
+    ASSERT_GE(pid, 0);
+    if (pid == 0) {
+      const std::string out = exr.string();
+      execl(HVR_BINARY, HVR_BINARY, "render", "--set", "image.width=2048", "--set", "image.height=2048", "--set",
+            "method.step=4", "-o", out.c_str(), static_cast<char*>(nullptr));
+      _exit(127);
+    }
+    usleep(static_cast<useconds_t>(delay_ms) * 1000);
+    kill(pid, SIGTERM);
+    int status = 0;
+    ASSERT_EQ(waitpid(pid, &status, 0), pid);
+    int others = 0;
+    for (const auto& e : std::filesystem::directory_iterator(dir)) others += e.path() != exr;
+    EXPECT_EQ(others, 0) << "a temporary file was left after " << delay_ms << " ms";
+    if (std::filesystem::exists(exr)) {
+      const hvr::Image image = hvr::io::read_image(exr);
+      EXPECT_EQ(image.width(), 2048);
+      EXPECT_EQ(image.height(), 2048);
+      saw_complete = true;
+    } else {
+      saw_absent = true;
+    }
+  }
+  EXPECT_TRUE(saw_absent) << "no run was interrupted: the delays are too long for this machine";
+  (void)saw_complete;  // whether some run finished first depends on the machine's speed
 }
 
 }  // namespace
