@@ -187,7 +187,8 @@ inline glm::vec3 shade(const glm::vec3& color, const glm::vec3& gradient, const 
   const float diffuse = std::max(0.0f, glm::dot(n, l));
   const glm::vec3 h = glm::normalize(l + to_viewer);
   const float spec = diffuse > 0.0f ? std::pow(std::max(0.0f, glm::dot(n, h)), s.phong.shininess) : 0.0f;
-  return color * (s.phong.ambient + s.phong.diffuse * diffuse) + glm::vec3(s.phong.specular * spec);
+  // Clamped per channel (docs/optical-model.md): a lit colour never exceeds white.
+  return glm::min(color * (s.phong.ambient + s.phong.diffuse * diffuse) + glm::vec3(s.phong.specular * spec), glm::vec3(1.0f));
 }
 
 // Straight colour (shaded when shading is on) and per-reference opacity at p.

@@ -62,7 +62,7 @@ void main() {
   float diffuse = max(0.0, dot(n, u_light_to_world));
   vec3 h = normalize(u_light_to_world + to_viewer);
   float spec = diffuse > 0.0 ? pow(max(0.0, dot(n, h)), u_phong.w) : 0.0;
-  c.rgb = c.rgb * (u_phong.x + u_phong.y * diffuse) + vec3(u_phong.z * spec);
+  c.rgb = min(c.rgb * (u_phong.x + u_phong.y * diffuse) + vec3(u_phong.z * spec), vec3(1.0));  // optical-model.md
 #endif
 #if HVR_CORRECTED_TABLE
   float alpha = c.a;
