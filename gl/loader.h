@@ -19,6 +19,13 @@
   X(glBlendFunc, PFNGLBLENDFUNCPROC)                                         \
   X(glBlendEquation, PFNGLBLENDEQUATIONPROC)                                 \
   X(glClipControl, PFNGLCLIPCONTROLPROC)                                     \
+  X(glIsTexture, PFNGLISTEXTUREPROC)                                         \
+  X(glIsBuffer, PFNGLISBUFFERPROC)                                           \
+  X(glIsFramebuffer, PFNGLISFRAMEBUFFERPROC)                                 \
+  X(glIsRenderbuffer, PFNGLISRENDERBUFFERPROC)                               \
+  X(glIsVertexArray, PFNGLISVERTEXARRAYPROC)                                 \
+  X(glIsProgram, PFNGLISPROGRAMPROC)                                         \
+  X(glIsQuery, PFNGLISQUERYPROC)                                             \
   X(glClearColor, PFNGLCLEARCOLORPROC)                                       \
   X(glDepthFunc, PFNGLDEPTHFUNCPROC)                                         \
   X(glDepthMask, PFNGLDEPTHMASKPROC)                                         \
@@ -110,6 +117,13 @@ void load_functions(GetProcAddress get_proc, const std::string& context_name);
 #define glBlendFunc ::hvr::gl::hvr_glBlendFunc
 #define glBlendEquation ::hvr::gl::hvr_glBlendEquation
 #define glClearColor ::hvr::gl::hvr_glClearColor
+#define glIsTexture ::hvr::gl::hvr_glIsTexture
+#define glIsBuffer ::hvr::gl::hvr_glIsBuffer
+#define glIsFramebuffer ::hvr::gl::hvr_glIsFramebuffer
+#define glIsRenderbuffer ::hvr::gl::hvr_glIsRenderbuffer
+#define glIsVertexArray ::hvr::gl::hvr_glIsVertexArray
+#define glIsProgram ::hvr::gl::hvr_glIsProgram
+#define glIsQuery ::hvr::gl::hvr_glIsQuery
 #define glClipControl ::hvr::gl::hvr_glClipControl
 #define glDepthFunc ::hvr::gl::hvr_glDepthFunc
 #define glDepthMask ::hvr::gl::hvr_glDepthMask

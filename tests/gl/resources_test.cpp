@@ -1,0 +1,125 @@
+// GL robustness: renderers release every GL object and all host memory on every path, including
+// exceptions, and an impossible request is a clear error, not a crash.
+#include <malloc.h>
+
+#include <algorithm>
+#include <ostream>
+
+#include <gtest/gtest.h>
+
+#include "core/errors.h"
+#include "gl/context.h"
+#include "gl/errors.h"
+#include "gl/framebuffer.h"
+#include "gl/objects.h"
+#include "sweep/sweep_renderer.h"
+#include "tests/support/gl.h"
+
+namespace hvr {
+namespace {
+
+#if defined(__SANITIZE_ADDRESS__)
+constexpr bool kAsan = true;
+#elif defined(__has_feature)
+#if __has_feature(address_sanitizer)
+constexpr bool kAsan = true;
+#else
+constexpr bool kAsan = false;
+#endif
+#else
+constexpr bool kAsan = false;
+#endif
+
+std::size_t heap_in_use() {
+  const struct mallinfo2 m = mallinfo2();
+  return m.uordblks + m.hblkhd;
+}
+
+// Live GL objects of each kind, by asking glIs* of every name up to one past the largest handed
+// out so far (Mesa does not reuse names, so a new name bounds all earlier ones).
+struct LiveObjects {
+  int textures = 0, buffers = 0, framebuffers = 0, renderbuffers = 0, vertex_arrays = 0, programs = 0, queries = 0;
+  bool operator==(const LiveObjects&) const = default;
+};
+LiveObjects live_objects() {
+  GLuint top = 0;
+  {
+    gl::Texture t;
+    gl::Buffer b;
+    gl::Framebuffer f;
+    gl::VertexArray v;
+    top = std::max({t.id(), b.id(), f.id(), v.id()}) + 64;  // programs share the shader namespace
+  }
+  LiveObjects n;
+  for (GLuint name = 1; name <= top; ++name) {
+    n.textures += glIsTexture(name) ? 1 : 0;
+    n.buffers += glIsBuffer(name) ? 1 : 0;
+    n.framebuffers += glIsFramebuffer(name) ? 1 : 0;
+    n.renderbuffers += glIsRenderbuffer(name) ? 1 : 0;
+    n.vertex_arrays += glIsVertexArray(name) ? 1 : 0;
+    n.programs += glIsProgram(name) ? 1 : 0;
+    n.queries += glIsQuery(name) ? 1 : 0;
+  }
+  return n;
+}
+std::ostream& operator<<(std::ostream& o, const LiveObjects& n) {
+  return o << n.textures << " textures, " << n.buffers << " buffers, " << n.framebuffers << " framebuffers, "
+           << n.renderbuffers << " renderbuffers, " << n.vertex_arrays << " vertex arrays, " << n.programs
+           << " programs, " << n.queries << " queries";
+}
+
+TEST(GlResources, RenderersReleaseEverythingOnEveryPath) {
+  if (auto why = test::context_missing("auto"); !why.empty()) GTEST_SKIP() << why;
+  gl::register_methods();
+  sweep::register_methods();
+  // 32^3 floats: a leaked texture is 128 KiB a cycle, far above the gate below.
+  const Scene scene = test::phantom_scene("marschner-lobb", 32, 48, {{"shading", {{"model", "phong"}}}});
+  Scene mip = scene;
+  mip.mode = Mode::kMip;
+  auto cycle = [&] {
+    for (const char* method : {"slice3d", "slice2d", "hybrid", "sweep"}) {
+      auto r = make_renderer(method, MethodOptions{});
+      r->prepare(scene);
+      FrameStats stats;
+      r->render(scene.view(), stats);
+    }
+    // The exception paths: refused in prepare (hybrid, sweep: MIP) after GL objects exist.
+    for (const char* method : {"hybrid", "sweep"}) {
+      auto r = make_renderer(method, MethodOptions{});
+      EXPECT_THROW(r->prepare(mip), InputError);
+    }
+  };
+  gl::shared_context(gl::ContextKind::kAuto)->make_current();
+  for (int i = 0; i < 3; ++i) cycle();  // warm-up: shader caches, driver pools
+  gl::shared_context(gl::ContextKind::kAuto)->make_current();
+  const LiveObjects objects_before = live_objects();
+  const std::size_t heap_before = heap_in_use();
+  for (int i = 0; i < 20; ++i) cycle();
+  gl::shared_context(gl::ContextKind::kAuto)->make_current();
+  const LiveObjects objects_after = live_objects();
+  EXPECT_EQ(objects_after, objects_before) << "before: " << objects_before << "; after: " << objects_after;
+  if (!kAsan) {
+    // Host memory over 20 cycles of 6 renderers: a single leaked 32^3 texture per cycle would be
+    // 2.5 MiB. Measured growth: under 64 KiB (allocator noise). Gate 1 MiB. (Under ASan the
+    // allocator is ASan's and LeakSanitizer does this check at exit instead.)
+    const std::size_t heap_after = heap_in_use();
+    EXPECT_LT(heap_after, heap_before + (std::size_t{1} << 20)) << heap_before << " -> " << heap_after;
+  }
+}
+
+TEST(GlResources, ImpossibleFramebufferIsAClearError) {
+  if (auto why = test::context_missing("auto"); !why.empty()) GTEST_SKIP() << why;
+  gl::shared_context(gl::ContextKind::kAuto)->make_current();
+  try {
+    gl::OffscreenTarget target(1 << 20, 4, gl::Precision::kRgba8);
+    FAIL() << "no error";
+  } catch (const gl::GlError& e) {
+    EXPECT_NE(std::string(e.what()).find("1048576x4"), std::string::npos) << e.what();
+  }
+  // The context still works afterwards.
+  gl::OffscreenTarget ok(8, 8, gl::Precision::kRgba8);
+  EXPECT_EQ(ok.read().width(), 8);
+}
+
+}  // namespace
+}  // namespace hvr
