@@ -34,10 +34,12 @@ class EglContext final : public Context {
     load_and_describe(&get_proc);
     info_.backend = std::move(backend);
   }
+  // The context is destroyed; the display is not terminated. EGL displays are process-wide (a
+  // library beside hvr may share this one), and eglTerminate makes Mesa unload its driver, after
+  // which LeakSanitizer reads the driver's still-referenced allocations as leaks.
   ~EglContext() override {
     eglMakeCurrent(display_, EGL_NO_SURFACE, EGL_NO_SURFACE, EGL_NO_CONTEXT);
     eglDestroyContext(display_, context_);
-    eglTerminate(display_);
   }
   void bind() override {
     if (!eglMakeCurrent(display_, EGL_NO_SURFACE, EGL_NO_SURFACE, context_))
