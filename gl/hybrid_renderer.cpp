@@ -291,14 +291,14 @@ HybridRenderer::Geometry HybridRenderer::slice_geometry(const View& view) const 
     if (!p.empty()) polygons.push_back(std::move(p));
   }
   g.slices = polygons.size();
-  for (const auto& p : polygons) g.back_to_front.insert(g.back_to_front.end(), p.begin(), p.end());
+  for (const auto& p : polygons) g.triangles.insert(g.triangles.end(), p.begin(), p.end());
   for (auto it = polygons.rbegin(); it != polygons.rend(); ++it)
-    g.back_to_front.insert(g.back_to_front.end(), it->begin(), it->end());
+    g.triangles.insert(g.triangles.end(), it->begin(), it->end());
   return g;
 }
 
 void HybridRenderer::draw(const Geometry& g, bool front_to_back) const {
-  const GLsizei half = static_cast<GLsizei>(g.back_to_front.size() / 6);  // vertices per order
+  const GLsizei half = static_cast<GLsizei>(g.triangles.size() / 6);  // vertices per order
   glDrawArrays(GL_TRIANGLES, front_to_back ? half : 0, half);
 }
 
@@ -376,8 +376,8 @@ Image HybridRenderer::render(const View& frame_view, FrameStats& stats) {
   }
   glBindVertexArray(vertex_array_.id());
   glBindBuffer(GL_ARRAY_BUFFER, vertices_.id());
-  glBufferData(GL_ARRAY_BUFFER, static_cast<GLsizeiptr>(g.back_to_front.size() * sizeof(float)),
-               g.back_to_front.data(), GL_STREAM_DRAW);
+  glBufferData(GL_ARRAY_BUFFER, static_cast<GLsizeiptr>(g.triangles.size() * sizeof(float)),
+               g.triangles.data(), GL_STREAM_DRAW);
   glEnableVertexAttribArray(0);
   glVertexAttribPointer(0, 3, GL_FLOAT, GL_FALSE, 3 * sizeof(float), nullptr);
 

@@ -65,7 +65,7 @@ class HybridRenderer final : public Renderer {
 
  private:
   struct Geometry {
-    std::vector<float> back_to_front;  // triangles, world xyz
+    std::vector<float> triangles;  // world xyz: the slices back to front, then front to back
     std::size_t slices = 0;
     glm::dvec3 normal{0.0};            // plane normal, world
     double offset = 0.0;               // planes: dot(x, normal) = offset + k * spacing
