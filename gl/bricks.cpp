@@ -105,4 +105,17 @@ void append_plane_polygon(const glm::dvec3& lo, const glm::dvec3& hi, const glm:
 }
 
 
+std::vector<double> view_slice_offsets(const glm::dvec3& lo, const glm::dvec3& hi, const View& view, double step) {
+  double near = 1e300, far = -1e300;
+  for (int c = 0; c < 8; ++c) {
+    const glm::dvec3 q((c & 1) ? hi.x : lo.x, (c & 2) ? hi.y : lo.y, (c & 4) ? hi.z : lo.z);
+    near = std::min(near, glm::dot(q - view.eye, view.forward));
+    far = std::max(far, glm::dot(q - view.eye, view.forward));
+  }
+  const double e0 = glm::dot(view.eye, view.forward);
+  std::vector<double> offsets;
+  for (double k = std::floor(far / step); k * step >= near; k -= 1.0) offsets.push_back(e0 + k * step);
+  return offsets;
+}
+
 }  // namespace hvr::gl

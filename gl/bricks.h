@@ -57,6 +57,10 @@ struct BrickBoxes {
 void append_plane_polygon(const glm::dvec3& lo, const glm::dvec3& hi, const glm::dvec3& n, double c,
                           const glm::dvec3& u, const glm::dvec3& v, std::vector<float>& out);
 
+// The planes perpendicular to the view axis on the ray caster's lattice (distance t = k * step
+// from the eye plane) that cut the box [lo, hi], back to front, as offsets c of dot(x, forward) = c.
+std::vector<double> view_slice_offsets(const glm::dvec3& lo, const glm::dvec3& hi, const View& view, double step);
+
 BrickBoxes brick_boxes(const Volume& volume, const BrickExtent& b);
 void set_brick_uniforms(GLuint program, const Volume& volume, const BrickExtent& b);
 

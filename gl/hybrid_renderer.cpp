@@ -270,18 +270,12 @@ HybridRenderer::Geometry HybridRenderer::slice_geometry(const View& view) const 
     g.spacing = step;
     u = view.right;
     v = view.up;
-    double b_min = 1e300, b_max = -1e300;
-    for (int c = 0; c < 8; ++c) {
-      const glm::dvec3 q((c & 1) ? hi.x : lo.x, (c & 2) ? hi.y : lo.y, (c & 4) ? hi.z : lo.z);
-      b_min = std::min(b_min, glm::dot(q - view.eye, view.forward));
-      b_max = std::max(b_max, glm::dot(q - view.eye, view.forward));
-    }
-    if (!((b_max - b_min) / step <= static_cast<double>(kMaxSlices)))
+    const double diameter = glm::length(hi - lo);
+    if (!(diameter / step <= static_cast<double>(kMaxSlices)))
       throw InputError(scene_->file + ": method.culling_step: more than " + std::to_string(kMaxSlices) +
                        " slices for this view");
-    const double e0 = glm::dot(view.eye, view.forward);
-    g.offset = e0;
-    for (double k = std::floor(b_max / step); k * step >= b_min; k -= 1.0) planes.push_back(e0 + k * step);
+    g.offset = glm::dot(view.eye, view.forward);
+    planes = view_slice_offsets(lo, hi, view, step);
   }
   // Both orders in one buffer: back to front for the nearest hit, front to back for the farthest.
   std::vector<std::vector<float>> polygons;

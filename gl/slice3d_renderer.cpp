@@ -158,7 +158,6 @@ Image Slice3dRenderer::render(const View& view, FrameStats& stats) {
   glEnableVertexAttribArray(0);
   glVertexAttribPointer(0, 3, GL_FLOAT, GL_FALSE, 3 * sizeof(float), nullptr);
 
-  const double e0 = glm::dot(view.eye, view.forward);
   std::size_t triangles = 0;
   Query fragments;  // fragments that reached blending, for FrameStats and the fill-rate comparison
   glBeginQuery(GL_SAMPLES_PASSED, fragments.id());
@@ -168,16 +167,9 @@ Image Slice3dRenderer::render(const View& view, FrameStats& stats) {
     const BrickBoxes boxes = brick_boxes(volume, grid_.extents[index]);
     const glm::dvec3 blo = boxes.lo, clo = boxes.cut_lo, chi = boxes.cut_hi;
     set_brick_uniforms(p, volume, grid_.extents[index]);
-    double b_min = 1e300, b_max = -1e300;
-    for (int c = 0; c < 8; ++c) {
-      const glm::dvec3 q((c & 1) ? chi.x : clo.x, (c & 2) ? chi.y : clo.y, (c & 4) ? chi.z : clo.z);
-      const double dq = glm::dot(q - view.eye, view.forward);
-      b_min = std::min(b_min, dq);
-      b_max = std::max(b_max, dq);
-    }
     vertices.clear();
-    for (double k = std::floor(b_max / step); k * step >= b_min; k -= 1.0)  // back to front
-      append_plane_polygon(clo, chi, view.forward, e0 + k * step, view.right, view.up, vertices);
+    for (const double c : view_slice_offsets(clo, chi, view, step))  // back to front
+      append_plane_polygon(clo, chi, view.forward, c, view.right, view.up, vertices);
     if (vertices.empty()) continue;
     // World -> this brick's texture coordinates: voxel centres on texel centres.
     const glm::dvec3 n(brick.hi - brick.lo + 1);

@@ -358,16 +358,8 @@ Image SweepRenderer::zbuffer_pass(const Frame& f, const Image& surface) {
   glActiveTexture(GL_TEXTURE1);
   glBindTexture(GL_TEXTURE_2D, transfer_function_->id());
   std::vector<float> vertices;
-  double b_min = 1e300, b_max = -1e300;
-  for (int c = 0; c < 8; ++c) {
-    const glm::dvec3 q((c & 1) ? boxes.cut_hi.x : boxes.cut_lo.x, (c & 2) ? boxes.cut_hi.y : boxes.cut_lo.y,
-                       (c & 4) ? boxes.cut_hi.z : boxes.cut_lo.z);
-    b_min = std::min(b_min, glm::dot(q - view.eye, view.forward));
-    b_max = std::max(b_max, glm::dot(q - view.eye, view.forward));
-  }
-  const double e0 = glm::dot(view.eye, view.forward);
-  for (double k = std::floor(b_max / step); k * step >= b_min; k -= 1.0)  // back to front, t = k * step
-    gl::append_plane_polygon(boxes.cut_lo, boxes.cut_hi, view.forward, e0 + k * step, view.right, view.up, vertices);
+  for (const double c : gl::view_slice_offsets(boxes.cut_lo, boxes.cut_hi, view, step))  // back to front
+    gl::append_plane_polygon(boxes.cut_lo, boxes.cut_hi, view.forward, c, view.right, view.up, vertices);
   glBindVertexArray(vertex_array_->id());
   glBindBuffer(GL_ARRAY_BUFFER, vertices_->id());
   glBufferData(GL_ARRAY_BUFFER, static_cast<GLsizeiptr>(vertices.size() * sizeof(float)), vertices.data(), GL_STREAM_DRAW);
