@@ -208,7 +208,8 @@ Scene load_scene(const std::filesystem::path& path, const std::vector<std::strin
   nlohmann::json doc;
   try {
     doc = nlohmann::json::parse(in, nullptr, /*allow_exceptions=*/true, /*ignore_comments=*/true);
-  } catch (const nlohmann::json::parse_error& e) {
+  } catch (const nlohmann::json::exception& e) {
+    // parse_error, and out_of_range for a number no double holds (e.g. 2e400): found by fuzzing.
     throw InputError(path.string() + ": not valid JSON: " + e.what());
   }
   for (const auto& o : overrides) apply_override(doc, o);

@@ -126,6 +126,15 @@ TEST(Scene, LoadsFromFileAndRejectsBadJson) {
     EXPECT_THAT(e.what(), HasSubstr("bad.json: not valid JSON"));
   }
   EXPECT_THROW(load_scene(dir / "missing.json"), InputError);
+  // A number no double holds is nlohmann's out_of_range, not parse_error (found by fuzz_scene).
+  std::ofstream(dir / "huge.json") << R"({"image": {"width": 2e400}})";
+  try {
+    load_scene(dir / "huge.json");
+    FAIL();
+  } catch (const InputError& e) {
+    EXPECT_THAT(e.what(), HasSubstr("huge.json: not valid JSON"));
+    EXPECT_THAT(e.what(), HasSubstr("number overflow"));
+  }
 }
 
 }  // namespace
