@@ -432,7 +432,9 @@ Image SweepRenderer::render(const View& frame_view, FrameStats& stats) {
     t_lo = std::min(t_lo, glm::dot(q - view.eye, view.forward));
     t_hi = std::max(t_hi, glm::dot(q - view.eye, view.forward));
   }
-  if (behind) throw InputError(scene.file + ": camera: the eye is inside the volume (sweep needs it outside)");
+  if (behind)
+    throw InputError(scene.file + ": camera: part of the volume is behind the eye (the perspective sweep needs all of "
+                     "it in front of the eye plane)");
   f.x0 = std::clamp(static_cast<int>(std::floor(x_lo)) - 1, 0, view.width);
   const int x1 = std::clamp(static_cast<int>(std::ceil(x_hi)) + 1, 0, view.width);
   f.y0 = std::clamp(static_cast<int>(std::floor(y_lo)) - 1, 0, view.height);

@@ -195,4 +195,26 @@ TEST(Cli, InterruptedRunLeavesNoPartialImage) {
   (void)saw_complete;  // whether some run finished first depends on the machine's speed
 }
 
+// The new methods' refusals and a scene number beyond double: one line naming what is wrong, exit 2.
+TEST(Cli, NewMethodsAndScenesRefuseBadInputWithOneLine) {
+  const auto dir = tmp_dir("refusals");
+  const auto huge = dir / "huge.json";
+  std::ofstream(huge) << R"({"image": {"width": 2e400}})";
+  const std::pair<std::string, std::string> cases[] = {
+      {"render --method hybrid --set mode=\"mip\" -o x.png", "mode: hybrid renders dvr and iso"},
+      {"render --method sweep --set camera.projection=\"perspective\" --set camera.eye=[0,0,0.1] -o x.png",
+       "camera: part of the volume is behind the eye"},
+      {"render --method sweep --set method.normals=\"sobel\" -o x.png", "method.normals"},
+      {"render --method hybrid --set method.far_over_near=0.5 -o x.png", "method.far_over_near"},
+      {"render " + huge.string() + " -o x.png", "huge.json: not valid JSON"},
+  };
+  int n = 0;
+  for (const auto& [args, phrase] : cases) {
+    const Result r = run(args, "refusals-" + std::to_string(n++));
+    EXPECT_EQ(r.code, 2) << args << ": " << r.err;
+    EXPECT_EQ(lines(r.err), 1) << args << ": " << r.err;
+    EXPECT_THAT(r.err, HasSubstr(phrase)) << args;
+  }
+}
+
 }  // namespace
