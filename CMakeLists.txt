@@ -39,6 +39,7 @@ find_package(benchmark REQUIRED)
 
 add_subdirectory(core)
 add_subdirectory(raycast)
+add_subdirectory(voxellist)
 add_subdirectory(gl)
 add_subdirectory(sweep)
 add_subdirectory(app)

@@ -11,6 +11,7 @@
 #include "gl/slice3d_renderer.h"
 #include "raycast/structured_raycaster.h"
 #include "sweep/sweep_renderer.h"
+#include "voxellist/shear_warp.h"
 
 namespace hvr::app {
 
@@ -18,6 +19,7 @@ void register_all_methods() {
   raycast::register_methods();
   gl::register_methods();
   sweep::register_methods();
+  voxellist::register_methods();
 }
 
 Scene load_scene_or_default(const std::string& path, const std::vector<std::string>& overrides) {

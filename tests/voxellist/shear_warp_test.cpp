@@ -1,0 +1,348 @@
+// shearwarp: extraction (counts, 6-connectivity, packing beyond 256 per axis, resampling),
+// gradient codes, the single-buffer and two-level paths, clipping by reorder, the optimiser,
+// thread-count independence, the LUT modes, and the error against the reference ray caster.
+#include <algorithm>
+#include <cstdio>
+#include <cmath>
+#include <random>
+#include <set>
+#include <tuple>
+
+#include <gtest/gtest.h>
+
+#include "core/errors.h"
+#include "core/metrics.h"
+#include "tests/support/scenes.h"
+#include "voxellist/extract.h"
+#include "voxellist/gradient_codes.h"
+#include "voxellist/shear_warp.h"
+
+namespace hvr {
+namespace {
+
+using voxellist::ShearWarpOptions;
+using voxellist::ShearWarpRenderer;
+
+struct Frame {
+  Image image;
+  FrameStats stats;
+};
+
+ShearWarpOptions options_from(const nlohmann::json& json, int threads = 0) {
+  MethodOptions mo;
+  mo.json = json.is_null() ? nlohmann::json::object() : json;
+  mo.threads = threads;
+  return voxellist::parse_shear_warp_options(mo);
+}
+
+Frame shear_warp(const Scene& scene, const nlohmann::json& json = nlohmann::json::object(), int threads = 0) {
+  ShearWarpRenderer r(options_from(json, threads));
+  r.prepare(scene);
+  Frame run;
+  run.image = r.render(scene.view(), run.stats);
+  return run;
+}
+
+Scene phantom(const char* name, int size, int image, nlohmann::json extra = nlohmann::json::object()) {
+  if (!extra.contains("camera")) extra["camera"] = {{"azimuth", 30}, {"elevation", 20}};
+  return test::phantom_scene(name, size, image, extra);
+}
+
+const nlohmann::json kSheppTf = {{"points", {{0, 0, 0, 0, 0}, {0.15, 0, 0, 0, 0}, {0.2, 0.9, 0.7, 0.5, 0.05},
+                                             {0.5, 0.9, 0.8, 0.6, 0.3}, {1, 1, 1, 1, 0.9}}}};
+
+// A voxel is a surface voxel iff it is at or above the iso-value with a 26-neighbour below it.
+TEST(Extraction, IsoSurfaceVoxelsAreExactlyTheBoundaryAndSeparateInsideFromOutside) {
+  const Scene scene = phantom("sphere", 48, 64);
+  const Volume& v = *scene.volume;
+  const std::vector<float> s = normalised_samples(v, scene.window);
+  voxellist::ObjectRule rule;
+  rule.criterion = voxellist::Criterion::kIso;
+  rule.iso = 0.5f;
+  const voxellist::Extraction ex = voxellist::extract(v, nullptr, scene.window, {rule}, voxellist::GradientCodec(12), 2);
+  const glm::ivec3 d = v.dims();
+  std::set<std::tuple<int, int, int>> expected;
+  for (int k = 0; k < d.z; ++k)
+    for (int j = 0; j < d.y; ++j)
+      for (int i = 0; i < d.x; ++i) {
+        if (!(s[v.index(i, j, k)] >= 0.5f)) continue;
+        bool below = false;
+        for (int dk = -1; dk <= 1; ++dk)
+          for (int dj = -1; dj <= 1; ++dj)
+            for (int di = -1; di <= 1; ++di) {
+              const int x = i + di, y = j + dj, z = k + dk;
+              if (x >= 0 && y >= 0 && z >= 0 && x < d.x && y < d.y && z < d.z && s[v.index(x, y, z)] < 0.5f) below = true;
+            }
+        if (below) expected.insert({i, j, k});
+      }
+  ASSERT_GT(expected.size(), 1000u);
+  EXPECT_EQ(ex.objects[0].voxels, expected.size());
+  // Every axis copy holds the same voxels, at their own coordinates.
+  for (int axis = 0; axis < 3; ++axis) {
+    const voxellist::RenderList& list = ex.objects[0].copies[static_cast<std::size_t>(axis)];
+    std::set<std::tuple<int, int, int>> got;
+    for (const voxellist::RenderListEntry& e : list.entries)
+      for (std::uint32_t n = e.first; n < e.last_in_slice; ++n) {
+        glm::ivec3 p;
+        p[list.u_axis] = e.offset_u + static_cast<int>(voxellist::Packed::u(list.words[n]));
+        p[list.v_axis] = e.offset_v + static_cast<int>(voxellist::Packed::v(list.words[n]));
+        p[axis] = e.slice;
+        got.insert({p.x, p.y, p.z});
+      }
+    EXPECT_EQ(got, expected) << "axis " << axis;
+  }
+  // Separation: no voxel inside the surface (>= iso, not extracted) touches one below it, so any
+  // 26-connected path from outside to inside crosses the extracted layer: it has no holes.
+  for (int k = 1; k + 1 < d.z; ++k)
+    for (int j = 1; j + 1 < d.y; ++j)
+      for (int i = 1; i + 1 < d.x; ++i)
+        if (s[v.index(i, j, k)] >= 0.5f && !expected.count({i, j, k})) {
+          for (int n = 0; n < 27; ++n) ASSERT_GE(s[v.index(i + n % 3 - 1, j + n / 3 % 3 - 1, k + n / 9 - 1)], 0.5f);
+        }
+}
+
+// No holes under the shear: an opaque iso-surface seen obliquely covers its projected disc.
+TEST(ShearWarp, SixConnectedSurfaceShowsNoHolesAtObliqueViews) {
+  for (const double azimuth : {0.0, 27.0, 45.0}) {
+    Scene scene = phantom("sphere", 64, 128, {{"mode", "iso"}, {"camera", {{"azimuth", azimuth}, {"elevation", 35}}}});
+    const Frame run = shear_warp(scene);
+    // The sphere phantom's iso-0.5 surface has radius 0.5 on [-1, 1]^3; the view's half height is
+    // sqrt(3), so the disc's radius is 0.5 / sqrt(3) * 64 = 18.5 pixels. Inside 15 pixels of the
+    // centre (clear of the silhouette's voxel steps) every pixel must be opaque.
+    int holes = 0, inside = 0;
+    for (int y = 0; y < 128; ++y)
+      for (int x = 0; x < 128; ++x)
+        if (std::hypot(x + 0.5 - 64.0, y + 0.5 - 64.0) < 15.0) {
+          ++inside;
+          if (run.image.at(x, y).a < 0.999f) ++holes;
+        }
+    EXPECT_GT(inside, 600);
+    EXPECT_EQ(holes, 0) << "azimuth " << azimuth;
+  }
+}
+
+// Volumes above 256 per axis: the in-slice coordinates' high bits live in the entry's offsets.
+TEST(Extraction, PackingRoundTripsBeyond256PerAxis) {
+  Volume v(glm::ivec3(300, 7, 270), ScalarType::kUint8);
+  std::set<std::tuple<int, int, int>> expected;
+  for (int k = 0; k < 270; ++k)
+    for (int j = 0; j < 7; ++j)
+      for (int i = 0; i < 300; ++i)
+        if ((i * 7 + j * 3 + k * 5) % 11 == 0) {
+          v.set_value(v.index(i, j, k), 200);
+          expected.insert({i, j, k});
+        }
+  voxellist::ObjectRule rule;
+  rule.has_range = true;
+  rule.range_lo = 0.5f;
+  const voxellist::Extraction ex = voxellist::extract(v, nullptr, ValueWindow{0, 255}, {rule}, voxellist::GradientCodec(14), 2);
+  ASSERT_EQ(ex.objects[0].voxels, expected.size());
+  for (int axis = 0; axis < 3; ++axis) {
+    const voxellist::RenderList& list = ex.objects[0].copies[static_cast<std::size_t>(axis)];
+    std::set<std::tuple<int, int, int>> got;
+    int last_slice = -1;
+    for (const voxellist::RenderListEntry& e : list.entries) {
+      EXPECT_GE(e.slice, last_slice);  // entries sorted by slice
+      last_slice = e.slice;
+      EXPECT_EQ(e.offset_u % voxellist::kTile, 0);
+      for (std::uint32_t n = e.first; n < e.last_in_slice; ++n) {
+        if (n > e.first) {
+          EXPECT_LT(voxellist::Packed::position(list.words[n - 1]), voxellist::Packed::position(list.words[n]));
+        }
+        glm::ivec3 p;
+        p[list.u_axis] = e.offset_u + static_cast<int>(voxellist::Packed::u(list.words[n]));
+        p[list.v_axis] = e.offset_v + static_cast<int>(voxellist::Packed::v(list.words[n]));
+        p[axis] = e.slice;
+        got.insert({p.x, p.y, p.z});
+        EXPECT_EQ(list.attributes.value[n], 51400) << "200 / 255 as 16 bits";
+      }
+    }
+    EXPECT_EQ(got, expected) << "axis " << axis;
+  }
+  // The word's fields round-trip.
+  const std::uint32_t w = voxellist::Packed::word(255, 17, 4095, 9);
+  EXPECT_EQ(voxellist::Packed::u(w), 255u);
+  EXPECT_EQ(voxellist::Packed::v(w), 17u);
+  EXPECT_EQ(voxellist::Packed::main12(w), 4095u);
+  EXPECT_EQ(voxellist::Packed::second4(w), 9u);
+  EXPECT_EQ(voxellist::Packed::code14(voxellist::Packed::word(3, 4, 0x3FFF & 16383, 0)), 16383u);
+}
+
+// The codes' worst angular error over many directions, and the reserved zero code.
+TEST(GradientCodes, AngularErrorOfTwelveAndFourteenBitCodes) {
+  std::mt19937 rng(7);
+  std::normal_distribution<float> n(0.0f, 1.0f);
+  for (const int bits : {12, 14}) {
+    const voxellist::GradientCodec codec(bits);
+    double worst = 0.0, sum = 0.0;
+    const int count = 200000;
+    for (int i = 0; i < count; ++i) {
+      const glm::vec3 g = glm::normalize(glm::vec3(n(rng), n(rng), n(rng)));
+      const std::uint16_t c = codec.encode(g * 3.0f);
+      ASSERT_NE(c, voxellist::GradientCodec::kZero);
+      const double angle = std::acos(std::clamp(static_cast<double>(glm::dot(codec.direction(c), g)), -1.0, 1.0));
+      worst = std::max(worst, angle);
+      sum += angle;
+    }
+    const double worst_deg = worst * 180.0 / 3.14159265358979;
+    // Measured over these 200000 seeded directions: 12-bit octahedral worst 3.73 deg (mean 1.33),
+    // 14-bit polar worst 1.57 deg (mean 0.71). The octahedral map's cells are 1/32 of the square
+    // wide, stretched up to about 1.7x near the fold; the polar cells are pi/128 by 2 pi/128 at the
+    // equator and narrow toward the poles. Gates: the measured worst plus 7%.
+    std::printf("%d bits: worst %.3f deg, mean %.3f deg\n", bits, worst_deg, sum / count * 180.0 / 3.14159265358979);
+    EXPECT_LT(worst_deg, bits == 12 ? 4.0 : 1.7) << bits << " bits";
+    EXPECT_EQ(codec.encode(glm::vec3(0.0f)), voxellist::GradientCodec::kZero);
+  }
+}
+
+double rmse_lsb(const Image& a, const Image& b) { return compare_images(a, b).rmse_lsb; }
+
+// The single-buffer fast path and the object/global buffers agree where both apply.
+TEST(ShearWarp, SingleBufferAndTwoLevelAgreeForDvr) {
+  Scene scene = phantom("shepp-logan", 64, 96, {{"transfer_function", kSheppTf}, {"shading", {{"model", "phong"}}}});
+  const Frame fast = shear_warp(scene);
+  const Frame two = shear_warp(scene, {{"buffers", "two_level"}});
+  // DVR inside one object and DVR between objects is "over" applied in the same order, only
+  // grouped differently: float rounding, far below one LSB.
+  EXPECT_LT(compare_images(fast.image, two.image).max_abs_lsb, 0.01);
+  // MIP of one object: the value buffer, or the object buffer's maximum.
+  scene.mode = Mode::kMip;
+  const Frame mip_fast = shear_warp(scene);
+  const Frame mip_two = shear_warp(scene, {{"buffers", "two_level"}, {"global", "mip"}});
+  EXPECT_TRUE(test::bit_identical(mip_fast.image, mip_two.image));
+}
+
+TEST(ShearWarp, BackToFrontEqualsFrontToBack) {
+  const Scene scene = phantom("shepp-logan", 64, 96, {{"transfer_function", kSheppTf}});
+  const Frame ftb = shear_warp(scene);
+  const Frame btf = shear_warp(scene, {{"order", "back_to_front"}});
+  // The same over operator, accumulated from the other end: rounding only.
+  EXPECT_LT(compare_images(ftb.image, btf.image).max_abs_lsb, 0.01);
+}
+
+// Clipping is a reorder of each entry, never a re-extraction, and gives the image that extracting
+// only the unclipped voxels gives.
+TEST(ShearWarp, ClippingByReorderEqualsReExtraction) {
+  const Scene scene = phantom("shepp-logan", 64, 96, {{"transfer_function", kSheppTf}});
+  const voxellist::ClipPlane plane{glm::dvec3(1.0, 0.0, 0.0), 0.1};  // axis-aligned: x > 0.1 clipped
+  ShearWarpRenderer interactive(options_from({}));
+  interactive.prepare(scene);
+  FrameStats stats;
+  const Image before = interactive.render(scene.view(), stats);
+  interactive.set_clip_planes({plane});
+  const Image clipped = interactive.render(scene.view(), stats);
+  EXPECT_EQ(interactive.counters().extractions, 1);
+  EXPECT_GE(interactive.counters().reorders, 2);
+  ShearWarpOptions filtered = options_from({});
+  filtered.keep = [](const glm::dvec3& p) { return !(p.x > 0.1); };
+  ShearWarpRenderer extracted(filtered);
+  extracted.prepare(scene);
+  const Image reference = extracted.render(scene.view(), stats);
+  EXPECT_TRUE(test::bit_identical(clipped, reference));
+  EXPECT_GT(rmse_lsb(before, clipped), 1.0);  // the plane did cut something away
+  // An oblique plane, and clipped voxels drawn with their own opacity and LUT instead of removed.
+  interactive.set_clip_planes({voxellist::ClipPlane{glm::normalize(glm::dvec3(1.0, 1.0, 0.3)), 0.0}});
+  voxellist::Appearance normal;
+  normal.lut = voxellist::LutMode::kValue;
+  voxellist::Appearance ghost{voxellist::LutMode::kOutline, 0.4f, true};
+  interactive.set_appearance(0, normal, ghost);
+  const Image ghosted = interactive.render(scene.view(), stats);
+  EXPECT_EQ(interactive.counters().extractions, 1);
+  EXPECT_EQ(ghosted.non_finite_count(), 0u);
+  EXPECT_GT(rmse_lsb(ghosted, clipped), 1.0);
+  std::size_t clipped_voxels = 0;  // in the copy this view uses (the others are arranged lazily)
+  for (int axis = 0; axis < 3; ++axis) {
+    std::size_t n = 0;
+    for (const auto& e : interactive.render_list(0, axis).entries) n += e.last_in_slice - e.first_clipped;
+    clipped_voxels = std::max(clipped_voxels, n);
+  }
+  EXPECT_GT(clipped_voxels, 1000u);
+}
+
+// The optimiser moves non-contributing voxels behind `last`; the image does not change, also
+// after a transfer-function change that makes other voxels transparent.
+TEST(ShearWarp, OptimiserReorderingDoesNotChangeTheImage) {
+  for (const Mode mode : {Mode::kDvr, Mode::kMip}) {
+    Scene scene = phantom("shepp-logan", 64, 96, {{"transfer_function", kSheppTf}, {"shading", {{"model", "phong"}}}});
+    scene.mode = mode;
+    ShearWarpRenderer on(options_from({}));
+    ShearWarpRenderer off(options_from({{"optimize", false}}));
+    on.prepare(scene);
+    off.prepare(scene);
+    FrameStats s_on, s_off;
+    EXPECT_TRUE(test::bit_identical(on.render(scene.view(), s_on), off.render(scene.view(), s_off)));
+    const TransferFunction narrow({{0.0, glm::dvec4(0.0)}, {0.45, glm::dvec4(0.0)}, {0.5, glm::dvec4(1.0, 0.5, 0.2, 0.4)},
+                                   {0.55, glm::dvec4(0.0)}, {1.0, glm::dvec4(0.0)}});
+    on.set_transfer_function(0, narrow);
+    off.set_transfer_function(0, narrow);
+    FrameStats t_on, t_off;
+    const Image a = on.render(scene.view(), t_on), b = off.render(scene.view(), t_off);
+    EXPECT_TRUE(test::bit_identical(a, b)) << to_string(mode);
+    EXPECT_LT(t_on.voxels, t_off.voxels / 2) << "the optimised lists skip the voxels the narrow function hides";
+    EXPECT_EQ(on.counters().extractions, 1);
+  }
+}
+
+TEST(ShearWarp, ImageDoesNotDependOnTheThreadCount) {
+  Scene scene = phantom("shepp-logan", 64, 96, {{"transfer_function", kSheppTf}, {"shading", {{"model", "phong"}}}});
+  const nlohmann::json two_level = {{"objects", {{{"labels", {1, 2}}, {"composite", "surface"}, {"extract", "iso"}, {"iso", 0.1}, {"opacity", 0.4}},
+                                                {{"labels", {3, 4, 5, 6, 7, 8, 9, 10}}, {"composite", "mip"}}}},
+                                    {"global", "dvr"}};
+  for (const nlohmann::json& options : {nlohmann::json::object(), two_level}) {
+    const Frame one = shear_warp(scene, options, 1);
+    const Frame two = shear_warp(scene, options, 2);
+    const Frame five = shear_warp(scene, options, 5);
+    EXPECT_TRUE(test::bit_identical(one.image, two.image));
+    EXPECT_TRUE(test::bit_identical(one.image, five.image));
+  }
+}
+
+// The error against the reference ray caster at a fine step, measured on Shepp-Logan 128^3.
+TEST(ShearWarp, ErrorAgainstTheReferenceIsBounded) {
+  struct Case {
+    Mode mode;
+    bool shaded;
+    double rmse;  // the gate, LSB
+  };
+  // Measured (this commit, 256^2): DVR 11.2, shaded DVR 11.5, iso 11.4, MIP 6.6 LSB RMSE. The
+  // method's own error: nearest-neighbour splats (each voxel moved by up to half a base-plane
+  // pixel), classification at voxel centres instead of along the ray (pre-classification), slices
+  // one voxel apart along the principal axis, the bilinear warp, and voxel-staircase silhouettes,
+  // which dominate on this phantom's sharp ellipsoid edges. Gates: the measured values plus 15%.
+  for (const Case c : {Case{Mode::kDvr, false, 12.9}, Case{Mode::kDvr, true, 13.2}, Case{Mode::kIso, true, 13.1},
+                       Case{Mode::kMip, false, 7.5}}) {
+    nlohmann::json extra = {{"transfer_function", kSheppTf}};
+    if (c.shaded) extra["shading"] = {{"model", "phong"}};
+    Scene scene = phantom("shepp-logan", 128, 256, extra);
+    scene.mode = c.mode;
+    const Image reference = test::render(scene, "raycast", {{"step", 0.05}});
+    const Frame run = shear_warp(scene);
+    const auto e = compare_images(run.image, reference);
+    std::printf("%s%s: rmse %.2f LSB, max %.1f LSB\n", to_string(c.mode).data(), c.shaded ? " shaded" : "", e.rmse_lsb, e.max_abs_lsb);
+    EXPECT_LT(e.rmse_lsb, c.rmse) << to_string(c.mode) << (c.shaded ? " shaded" : "");
+    EXPECT_EQ(run.image.non_finite_count(), 0u);
+  }
+}
+
+TEST(ShearWarp, BadOptionsAndScenesAreInputErrors) {
+  Scene scene = phantom("sphere", 24, 32);
+  EXPECT_THROW(options_from({{"gradient_bits", 13}}), InputError);
+  EXPECT_THROW(options_from({{"objects", {{{"composite", "mip"}, {"lut", "phong"}}}}}), InputError);
+  EXPECT_THROW(options_from({{"objects", {{{"range", {0.6, 0.2}}}}}}), InputError);
+  EXPECT_THROW(options_from({{"clip_planes", {{{"normal", {0, 0, 0}}}}}}), InputError);
+  EXPECT_THROW(options_from({{"objects", {{{"colour", {1, 0, 0}}}}}}), InputError);  // unknown key
+  {
+    ShearWarpRenderer r(options_from({{"objects", {{{"labels", {1}}}}}}));
+    EXPECT_THROW(r.prepare(scene), InputError);  // labels without a label volume
+  }
+  {
+    Scene persp = phantom("sphere", 24, 32, {{"camera", {{"projection", "perspective"}}}});
+    ShearWarpRenderer r(options_from({}));
+    r.prepare(persp);
+    FrameStats stats;
+    EXPECT_THROW(r.render(persp.view(), stats), InputError);
+  }
+}
+
+}  // namespace
+}  // namespace hvr

@@ -1,0 +1,804 @@
+// The shear/warp projection of RenderLists. docs/shearwarp.md has the factorisation, the
+// per-view opacity correction, the LUT modes, two-level compositing and the measured figures.
+#include "voxellist/shear_warp.h"
+
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <limits>
+
+#include <omp.h>
+
+#include "core/errors.h"
+#include "core/json_reader.h"
+
+namespace hvr::voxellist {
+
+namespace {
+
+using Clock = std::chrono::steady_clock;
+double ms_between(Clock::time_point a, Clock::time_point b) {
+  return std::chrono::duration<double, std::milli>(b - a).count();
+}
+
+constexpr int kLut = 4096;  // the 12-bit value channel
+inline unsigned q12(std::uint16_t v) { return (v * 4095u + 32767u) / 65535u; }
+
+bool uses_contour(LutMode m) { return m == LutMode::kOutline || m == LutMode::kContour; }
+bool uses_phong(LutMode m) { return m == LutMode::kShadedValue || m == LutMode::kPhong || m == LutMode::kContour; }
+
+// The hull of the values a transfer function gives non-zero opacity.
+std::pair<float, float> opacity_support(const TransferFunction& tf) {
+  const auto& p = tf.points();
+  float lo = 2.0f, hi = -1.0f;
+  if (p.front().rgba.a > 0.0) lo = 0.0f;
+  if (p.back().rgba.a > 0.0) hi = 1.0f;
+  for (std::size_t i = 0; i + 1 < p.size(); ++i)
+    if (p[i].rgba.a > 0.0 || p[i + 1].rgba.a > 0.0) {
+      lo = std::min(lo, static_cast<float>(p[i].s));
+      hi = std::max(hi, static_cast<float>(p[i + 1].s));
+    }
+  for (const TfPoint& q : p)
+    if (q.rgba.a > 0.0) lo = std::min(lo, static_cast<float>(q.s)), hi = std::max(hi, static_cast<float>(q.s));
+  return {lo, hi};
+}
+
+LutMode parse_lut(const std::string& s) {
+  if (s == "value") return LutMode::kValue;
+  if (s == "shaded") return LutMode::kShadedValue;
+  if (s == "gradient_opacity") return LutMode::kGradientOpacity;
+  if (s == "phong") return LutMode::kPhong;
+  if (s == "outline") return LutMode::kOutline;
+  return LutMode::kContour;
+}
+
+glm::vec3 read_color(JsonReader& r, std::string_view key, glm::vec3 fallback) {
+  const nlohmann::json& v = r.raw(key);
+  if (v.is_null()) return fallback;
+  if (!v.is_array() || v.size() != 3) r.fail(key, "must be [r, g, b] with each in [0, 1]");
+  glm::vec3 c;
+  for (int i = 0; i < 3; ++i) {
+    if (!v[static_cast<std::size_t>(i)].is_number()) r.fail(key, "must be [r, g, b] with each in [0, 1]");
+    const double x = v[static_cast<std::size_t>(i)].get<double>();
+    if (!(x >= 0.0 && x <= 1.0)) r.fail(key, "must be [r, g, b] with each in [0, 1]");
+    c[i] = static_cast<float>(x);
+  }
+  return c;
+}
+
+Appearance read_appearance(JsonReader& r, Appearance a, bool& lut_given) {
+  lut_given = r.has("lut");
+  a.lut = parse_lut(r.choice("lut", "value", {"value", "shaded", "gradient_opacity", "phong", "outline", "contour"}));
+  a.opacity = static_cast<float>(r.number("opacity", a.opacity, 0.0, 1.0));
+  a.outline_opacity = r.boolean("outline_opacity", a.outline_opacity);
+  return a;
+}
+
+ObjectSpec read_object(const nlohmann::json& json, const std::string& file, const std::string& path) {
+  JsonReader r(json, file, path);
+  ObjectSpec o;
+  o.name = r.string("name", path);
+  const nlohmann::json& labels = r.raw("labels");
+  if (!labels.is_null()) {
+    if (!labels.is_array() || labels.empty()) r.fail("labels", "must be a non-empty array of label values");
+    for (const auto& l : labels) {
+      if (!l.is_number_integer()) r.fail("labels", "must be a non-empty array of integer label values");
+      o.rule.labels.push_back(l.get<int>());
+    }
+  }
+  const nlohmann::json& range = r.raw("range");
+  if (!range.is_null()) {
+    if (!range.is_array() || range.size() != 2 || !range[0].is_number() || !range[1].is_number())
+      r.fail("range", "must be [lo, hi], normalised values in [0, 1]");
+    const double lo = range[0].get<double>(), hi = range[1].get<double>();
+    if (!(lo >= 0.0 && hi <= 1.0 && lo <= hi)) r.fail("range", "must be [lo, hi] with 0 <= lo <= hi <= 1");
+    o.rule.has_range = true;
+    o.rule.range_lo = static_cast<float>(lo);
+    o.rule.range_hi = static_cast<float>(hi);
+  }
+  const std::string extract = r.choice("extract", "all", {"all", "iso", "gradient"});
+  o.rule.criterion = extract == "all" ? Criterion::kAll : extract == "iso" ? Criterion::kIso : Criterion::kGradient;
+  o.rule.iso = static_cast<float>(r.number("iso", 0.5, 0.0, 1.0));
+  o.rule.gradient_threshold = static_cast<float>(r.number("gradient_threshold", 0.0, 0.0, 1e30));
+  const std::string composite = r.choice("composite", extract == "iso" ? "surface" : "dvr", {"dvr", "mip", "surface"});
+  o.composite = composite == "dvr" ? Composite::kDvr : composite == "mip" ? Composite::kMip : Composite::kSurface;
+  bool lut_given = false;
+  Appearance base;
+  base.lut = extract == "iso" ? LutMode::kPhong : LutMode::kValue;
+  o.appearance = read_appearance(r, base, lut_given);
+  if (!lut_given) o.appearance.lut = base.lut;
+  if (o.composite == Composite::kMip && o.appearance.lut != LutMode::kValue)
+    r.fail("lut", "a mip object composites its values: its lut must be \"value\"");
+  if (r.has("clipped")) {
+    JsonReader c = r.object("clipped");
+    Appearance clipped = o.clipped;
+    clipped.lut = o.appearance.lut;
+    o.clipped = read_appearance(c, clipped, o.clipped_lut_given);
+    if (!o.clipped_lut_given) o.clipped.lut = o.appearance.lut;
+    if (o.composite == Composite::kMip && o.clipped.lut != LutMode::kValue)
+      c.fail("lut", "a mip object composites its values: its lut must be \"value\"");
+    c.finish();
+  } else {
+    o.clipped.lut = o.appearance.lut;
+  }
+  if (r.has("transfer_function")) {
+    JsonReader t = r.object("transfer_function");
+    o.transfer_function = read_transfer_function(t);
+    o.has_transfer_function = true;
+    t.finish();
+  }
+  o.has_color = r.has("color");
+  o.color = read_color(r, "color", o.color);
+  o.contour_color = read_color(r, "contour_color", o.contour_color);
+  o.contour_exponent = static_cast<float>(r.number("contour_exponent", o.contour_exponent, 0.5, 64.0));
+  r.finish();
+  return o;
+}
+
+}  // namespace
+
+ShearWarpOptions parse_shear_warp_options(const MethodOptions& options) {
+  ShearWarpOptions o;
+  JsonReader r(options.json, options.file, "method");
+  const nlohmann::json& objects = r.raw("objects");
+  if (!objects.is_null()) {
+    if (!objects.is_array() || objects.empty()) r.fail("objects", "must be a non-empty array of objects");
+    if (objects.size() > 4096) r.fail("objects", "at most 4096 objects");
+    for (std::size_t i = 0; i < objects.size(); ++i)
+      o.objects.push_back(read_object(objects[i], options.file, "method.objects[" + std::to_string(i) + "]"));
+  }
+  o.global = r.choice("global", "dvr", {"dvr", "mip"}) == "dvr" ? Global::kDvr : Global::kMip;
+  o.force_two_level = r.choice("buffers", "auto", {"auto", "two_level"}) == "two_level";
+  const nlohmann::json& planes = r.raw("clip_planes");
+  if (!planes.is_null()) {
+    if (!planes.is_array()) r.fail("clip_planes", "must be an array of {\"normal\": [x, y, z], \"offset\": d}");
+    for (std::size_t i = 0; i < planes.size(); ++i) {
+      JsonReader p(planes[i], options.file, "method.clip_planes[" + std::to_string(i) + "]");
+      const nlohmann::json& n = p.raw("normal");
+      if (!n.is_array() || n.size() != 3 || !n[0].is_number() || !n[1].is_number() || !n[2].is_number())
+        p.fail("normal", "must be [x, y, z]");
+      ClipPlane plane;
+      plane.normal = glm::dvec3(n[0].get<double>(), n[1].get<double>(), n[2].get<double>());
+      const double len = glm::length(plane.normal);
+      if (!(len > 1e-12) || !std::isfinite(len)) p.fail("normal", "must be a finite, non-zero vector");
+      plane.normal /= len;
+      plane.offset = p.number("offset", 0.0, -1e30, 1e30);
+      p.finish();
+      o.clip_planes.push_back(plane);
+    }
+  }
+  const int bits = r.integer("gradient_bits", 12, 12, 14);
+  if (bits != 12 && bits != 14) r.fail("gradient_bits", "must be 12 (octahedral) or 14 (polar, 7 + 7 bits)");
+  o.gradient_bits = bits;
+  o.early_termination = r.number("early_termination", o.early_termination, 0.5, 1.0);
+  o.back_to_front = r.choice("order", "front_to_back", {"front_to_back", "back_to_front"}) == "back_to_front";
+  o.optimize = r.boolean("optimize", o.optimize);
+  r.finish();
+  o.threads = options.threads;
+  return o;
+}
+
+// ---------------------------------------------------------------------------------------------
+
+namespace {
+
+struct ObjectState {
+  ObjectSpec spec;
+  TransferFunction tf;
+  float max_magnitude = 0.0f;
+  std::array<RenderList, 3> copies;
+  std::array<std::uint64_t, 3> arranged{0, 0, 0};  // the generation each copy's blocks reflect
+  std::array<std::uint64_t, 3> words_built{0, 0, 0};
+};
+
+// What one block's voxels need this frame.
+struct BlockLut {
+  LutMode mode = LutMode::kValue;
+  const glm::vec4* straight = nullptr;  // straight rgb, corrected alpha x opacity (per view)
+  const glm::vec4* raw = nullptr;       // straight rgb, alpha x opacity before correction
+  const glm::vec4* associated = nullptr;  // kValue: premultiplied `straight`
+  const float* diffuse = nullptr;       // Phong: ambient + diffuse * max(0, n.l), per code
+  const float* specular = nullptr;      // specular * max(0, n.h)^shininess, per code
+  const float* contour = nullptr;       // (1 - |n.v|)^p, per code
+  const OpacityCorrection* correction = nullptr;
+  std::array<float, 16> weight{};       // LUT1: gradient-magnitude opacity weight
+  glm::vec3 color{0.0f}, contour_color{0.0f};
+  float opacity = 1.0f;
+  bool outline_opacity = false;
+  bool code14 = false;
+};
+
+template <LutMode M>
+[[gnu::always_inline]] inline glm::vec4 voxel_color(const BlockLut& L, std::uint32_t w, std::uint16_t value) {
+  const unsigned code = L.code14 ? Packed::code14(w) : Packed::main12(w);
+  if constexpr (M == LutMode::kValue) {
+    return L.associated[Packed::main12(w)];
+  } else if constexpr (M == LutMode::kShadedValue) {
+    const glm::vec4& c = L.straight[q12(value)];
+    const glm::vec3 rgb = glm::min(glm::vec3(c) * L.diffuse[code] + L.specular[code], glm::vec3(1.0f));
+    return glm::vec4(rgb * c.a, c.a);
+  } else if constexpr (M == LutMode::kGradientOpacity) {
+    const glm::vec4& c = L.raw[Packed::main12(w)];
+    const float a = L.correction->alpha(c.a * L.weight[Packed::second4(w)]);
+    return glm::vec4(glm::vec3(c) * a, a);
+  } else if constexpr (M == LutMode::kPhong) {
+    const glm::vec3 rgb = glm::min(L.color * L.diffuse[code] + L.specular[code], glm::vec3(1.0f));
+    return glm::vec4(rgb * L.opacity, L.opacity);
+  } else if constexpr (M == LutMode::kOutline) {
+    const float i = L.contour[code];
+    const float a = L.outline_opacity ? L.opacity * i : L.opacity;
+    return glm::vec4(glm::min(L.color * i, glm::vec3(1.0f)) * a, a);
+  } else {
+    const float i = L.contour[code];
+    const glm::vec3 phong = glm::min(L.color * L.diffuse[code] + L.specular[code], glm::vec3(1.0f));
+    return glm::vec4((L.contour_color * i + phong * (1.0f - i)) * L.opacity, L.opacity);
+  }
+}
+
+// The renderable word of one voxel under a LUT mode.
+std::uint32_t make_word(std::uint32_t old, LutMode mode, std::uint16_t value, std::uint16_t gradient, float magnitude,
+                        float max_magnitude) {
+  const std::uint32_t position = Packed::position(old);
+  if (mode == LutMode::kValue) return position | (q12(value) << 16);
+  if (mode == LutMode::kGradientOpacity) {
+    const float m = max_magnitude > 0.0f ? magnitude / max_magnitude : 0.0f;
+    const unsigned m4 = static_cast<unsigned>(std::clamp(m * 16.0f, 0.0f, 15.0f));
+    return position | (q12(value) << 16) | (m4 << 28);
+  }
+  return position | (static_cast<std::uint32_t>(gradient) << 16);
+}
+
+}  // namespace
+
+struct ShearWarpRenderer::State {
+  const Scene* scene = nullptr;
+  Grid grid;
+  GradientCodec codec{12};
+  std::vector<ObjectState> objects;
+  std::vector<ClipPlane> planes;
+  std::uint64_t generation = 1;  // bumped by every change that moves voxels between blocks
+  bool empty = false;
+  bool two_level = false;
+  // Per-frame tables.
+  std::vector<std::array<std::vector<glm::vec4>, 2>> straight, raw, associated;  // [object][block]
+  std::vector<float> diffuse, specular;
+  std::vector<std::vector<float>> contour;  // per object
+  std::vector<std::array<BlockLut, 2>> luts;
+  std::vector<OpacityCorrection> corrections;
+  // Base-plane buffers.
+  std::vector<glm::vec4> global, local;
+  std::vector<std::int32_t> id, qmax;
+  std::vector<std::uint8_t> hit;
+};
+
+ShearWarpRenderer::ShearWarpRenderer(const ShearWarpOptions& options)
+    : state_(std::make_unique<State>()), options_(options) {}
+ShearWarpRenderer::~ShearWarpRenderer() = default;
+
+std::size_t ShearWarpRenderer::object_count() const { return state_->objects.size(); }
+const RenderList& ShearWarpRenderer::render_list(std::size_t object, int axis) const {
+  return state_->objects.at(object).copies.at(static_cast<std::size_t>(axis));
+}
+
+void ShearWarpRenderer::prepare(const Scene& scene) {
+  State& st = *state_;
+  st = State{};
+  st.scene = &scene;
+  st.codec = GradientCodec(options_.gradient_bits);
+  st.planes = options_.clip_planes;
+  const Volume& volume = *scene.volume;
+  st.empty = glm::any(glm::lessThan(volume.dims(), glm::ivec3(2)));
+  std::vector<ObjectSpec> specs = options_.objects;
+  if (specs.empty()) {
+    // One object from the scene's mode: the voxels that can contribute to it.
+    ObjectSpec o;
+    o.name = "volume";
+    if (scene.mode == Mode::kIso) {
+      o.rule.criterion = Criterion::kIso;
+      o.rule.iso = scene.iso_value;
+      o.composite = Composite::kDvr;  // opaque surface voxels: front to back, the first one wins
+      o.appearance.lut = LutMode::kPhong;
+    } else {
+      const auto [lo, hi] = opacity_support(scene.transfer_function);
+      o.rule.has_range = true;
+      o.rule.range_lo = lo;
+      o.rule.range_hi = scene.mode == Mode::kMip ? 1.0f : hi;  // MIP: anything above the first visible value may be the maximum
+      if (lo > hi) o.rule.range_lo = 2.0f, o.rule.range_hi = 2.0f;  // nothing is visible
+      o.composite = scene.mode == Mode::kMip ? Composite::kMip : Composite::kDvr;
+      o.appearance.lut = scene.mode == Mode::kDvr && scene.shading.enabled ? LutMode::kShadedValue : LutMode::kValue;
+    }
+    o.clipped.lut = o.appearance.lut;
+    specs.push_back(o);
+  }
+  std::vector<ObjectRule> rules;
+  for (const ObjectSpec& s : specs) {
+    if (!s.rule.labels.empty() && !scene.labels)
+      throw InputError(scene.file + ": method.objects: " + s.name + " selects labels, but the scene has no volume.labels");
+    rules.push_back(s.rule);
+  }
+  const bool any_mip = std::any_of(specs.begin(), specs.end(), [](const ObjectSpec& s) { return s.composite == Composite::kMip; });
+  st.two_level = options_.force_two_level || specs.size() > 1 || options_.global == Global::kMip ||
+                 specs.front().composite == Composite::kSurface;
+  // The single-buffer paths: DVR objects under global DVR, or one MIP object.
+  if (!options_.force_two_level) {
+    const bool all_dvr = std::all_of(specs.begin(), specs.end(), [](const ObjectSpec& s) { return s.composite == Composite::kDvr; });
+    if (all_dvr && options_.global == Global::kDvr) st.two_level = false;
+    if (specs.size() == 1 && specs.front().composite == Composite::kMip) st.two_level = false;
+  }
+  if (options_.back_to_front && (st.two_level || any_mip))
+    throw InputError(options_.objects.empty() ? scene.file + ": method.order: back_to_front is for single-buffer DVR scenes"
+                                              : scene.file + ": method.order: back_to_front is for single-buffer DVR scenes "
+                                                             "(every object dvr, global dvr)");
+  if (st.empty) return;
+  Extraction ex = extract(volume, scene.labels.get(), scene.window, rules, st.codec, options_.threads, options_.keep);
+  st.grid = ex.grid;
+  ++counters_.extractions;
+  counters_.extraction_s = ex.seconds;
+  counters_.voxels_extracted = 0;
+  for (std::size_t i = 0; i < specs.size(); ++i) {
+    ObjectState os;
+    os.spec = specs[i];
+    if (!os.spec.has_color) os.spec.color = scene.iso_color;
+    os.tf = specs[i].has_transfer_function ? specs[i].transfer_function : scene.transfer_function;
+    os.max_magnitude = ex.objects[i].max_magnitude;
+    os.copies = std::move(ex.objects[i].copies);
+    counters_.voxels_extracted += ex.objects[i].voxels;
+    st.objects.push_back(std::move(os));
+  }
+}
+
+void ShearWarpRenderer::set_clip_planes(std::vector<ClipPlane> planes) {
+  state_->planes = std::move(planes);
+  ++state_->generation;
+}
+
+void ShearWarpRenderer::set_appearance(std::size_t object, const Appearance& normal, const Appearance& clipped) {
+  ObjectState& o = state_->objects.at(object);
+  if (o.spec.composite == Composite::kMip && (normal.lut != LutMode::kValue || clipped.lut != LutMode::kValue))
+    throw InputError("shearwarp: " + o.spec.name + ": a mip object's lut must be value");
+  o.spec.appearance = normal;
+  o.spec.clipped = clipped;
+  ++state_->generation;
+}
+
+void ShearWarpRenderer::set_transfer_function(std::size_t object, const TransferFunction& tf) {
+  state_->objects.at(object).tf = tf;
+  ++state_->generation;
+}
+
+namespace {
+
+// Whether a voxel can change the image under an appearance (001 §3.5). View-dependent tables
+// (the contour intensity) are not consulted: the optimiser's result must hold for every view.
+struct Contribution {
+  Composite composite;
+  Appearance appearance;
+  const TransferFunction* tf;
+  float max_magnitude;
+  unsigned mip_floor = 0;  // MIP: the smallest 12-bit value with non-zero opacity
+  std::vector<std::uint8_t> visible;  // per 12-bit value: alpha > 0
+
+  bool operator()(std::uint16_t value, float magnitude) const {
+    if (!(appearance.opacity > 0.0f)) return false;
+    if (composite == Composite::kMip) return q12(value) >= mip_floor;
+    switch (appearance.lut) {
+      case LutMode::kValue:
+      case LutMode::kShadedValue:
+        return visible[q12(value)] != 0;
+      case LutMode::kGradientOpacity: {
+        const float m = max_magnitude > 0.0f ? magnitude / max_magnitude : 0.0f;
+        return visible[q12(value)] != 0 && static_cast<unsigned>(std::clamp(m * 16.0f, 0.0f, 15.0f)) > 0;
+      }
+      default:
+        return true;
+    }
+  }
+};
+
+Contribution make_contribution(const ObjectState& o, const Appearance& a, bool optimize) {
+  Contribution c{o.spec.composite, a, &o.tf, o.max_magnitude, 0, {}};
+  c.visible.assign(kLut, 1);
+  if (!optimize) {
+    c.appearance.opacity = 1.0f;
+    c.appearance.lut = LutMode::kPhong;  // everything contributes
+    c.composite = Composite::kDvr;
+    return c;
+  }
+  c.mip_floor = kLut;
+  for (int q = 0; q < kLut; ++q) {
+    const float s = static_cast<float>(q) / (kLut - 1);
+    c.visible[static_cast<std::size_t>(q)] = o.tf.evaluate(s).a > 0.0f;
+    if (c.visible[static_cast<std::size_t>(q)] && c.mip_floor == static_cast<unsigned>(kLut)) c.mip_floor = static_cast<unsigned>(q);
+  }
+  return c;
+}
+
+}  // namespace
+
+// Reorders every entry of one copy into its four blocks (clipped or not, contributing or not),
+// keeping each block in extraction order, and rebuilds the renderable words of each block for
+// its LUT mode. One scan with a counting sort per entry; no re-extraction.
+static void arrange_copy(ObjectState& o, int axis, const std::vector<ClipPlane>& planes, const Grid& grid,
+                         bool optimize, int threads) {
+  RenderList& list = o.copies[static_cast<std::size_t>(axis)];
+  const Contribution normal = make_contribution(o, o.spec.appearance, optimize);
+  const Contribution clipped = make_contribution(o, o.spec.clipped, optimize);
+  const std::array<int, 3> axes = copy_axes(axis);
+  const int n = static_cast<int>(list.entries.size());
+#pragma omp parallel num_threads(threads)
+  {
+    std::vector<std::uint32_t> words;
+    std::vector<std::uint16_t> value, gradient;
+    std::vector<float> magnitude;
+    std::vector<std::uint8_t> key;
+#pragma omp for schedule(dynamic, 4)
+    for (int e = 0; e < n; ++e) {
+      RenderListEntry& entry = list.entries[static_cast<std::size_t>(e)];
+      const std::uint32_t b = entry.first, end = entry.last_in_slice, count = end - b;
+      key.resize(count);
+      std::array<std::uint32_t, 4> bucket{0, 0, 0, 0};
+      for (std::uint32_t i = 0; i < count; ++i) {
+        const std::uint32_t at = b + i;
+        bool is_clipped = false;
+        if (!planes.empty()) {
+          glm::dvec3 idx;
+          idx[axes[0]] = entry.offset_u + Packed::u(list.words[at]);
+          idx[axes[1]] = entry.offset_v + Packed::v(list.words[at]);
+          idx[axes[2]] = entry.slice;
+          const glm::dvec3 p = grid.origin + idx * grid.spacing;
+          for (const ClipPlane& plane : planes)
+            if (glm::dot(plane.normal, p) > plane.offset) {
+              is_clipped = true;
+              break;
+            }
+        }
+        const Contribution& c = is_clipped ? clipped : normal;
+        const bool contributes = c(list.attributes.value[at], list.attributes.magnitude[at]);
+        key[i] = static_cast<std::uint8_t>((is_clipped ? 2 : 0) + (contributes ? 0 : 1));
+        ++bucket[key[i]];
+      }
+      std::array<std::uint32_t, 4> start{0, bucket[0], bucket[0] + bucket[1], bucket[0] + bucket[1] + bucket[2]};
+      entry.last = b + start[1];
+      entry.first_clipped = b + start[2];
+      entry.last_clipped = b + start[3];
+      words.resize(count);
+      value.resize(count);
+      gradient.resize(count);
+      magnitude.resize(count);
+      for (std::uint32_t i = 0; i < count; ++i) {
+        const std::uint32_t to = start[key[i]]++;
+        const std::uint32_t at = b + i;
+        words[to] = list.words[at];
+        value[to] = list.attributes.value[at];
+        gradient[to] = list.attributes.gradient[at];
+        magnitude[to] = list.attributes.magnitude[at];
+      }
+      for (std::uint32_t i = 0; i < count; ++i) {
+        const bool in_clipped = b + i >= entry.first_clipped;
+        const LutMode mode = in_clipped ? o.spec.clipped.lut : o.spec.appearance.lut;
+        list.words[b + i] = make_word(words[i], mode, value[i], gradient[i], magnitude[i], o.max_magnitude);
+        list.attributes.value[b + i] = value[i];
+        list.attributes.gradient[b + i] = gradient[i];
+        list.attributes.magnitude[b + i] = magnitude[i];
+      }
+    }
+  }
+}
+
+Image ShearWarpRenderer::render(const View& view, FrameStats& stats) {
+  State& st = *state_;
+  const Scene& scene = *st.scene;
+  const glm::vec4 background = scene.background;
+  Image image(view.width, view.height, background);
+  if (st.empty || st.objects.empty()) return image;
+  if (view.projection != Projection::kOrthographic)
+    throw InputError(scene.file + ": camera.projection: shearwarp renders parallel projections "
+                     "(docs/shearwarp.md says what perspective would take)");
+  const int threads = options_.threads > 0 ? options_.threads : omp_get_max_threads();
+  const auto t0 = Clock::now();
+
+  // The factorisation: principal axis w of the view direction in grid coordinates, the shear
+  // (s_u, s_v) per slice, the translation that keeps the base plane non-negative.
+  const glm::dvec3 d = glm::normalize(view.forward);
+  int w_axis = 0;
+  for (int a = 1; a < 3; ++a)
+    if (std::abs(d[a]) > std::abs(d[w_axis])) w_axis = a;
+  const std::array<int, 3> axes = copy_axes(w_axis);
+  const int ua = axes[0], va = axes[1];
+  const Grid& g = st.grid;
+  const int nu = g.dims[ua], nv = g.dims[va], nw = g.dims[w_axis];
+  const double su = -d[ua] / d[w_axis], sv = -d[va] / d[w_axis];
+  const double tu = su < 0.0 ? -su * (nw - 1) : 0.0, tv = sv < 0.0 ? -sv * (nw - 1) : 0.0;
+  const int W = nu + static_cast<int>(std::ceil(std::abs(su) * (nw - 1))) + 1;
+  const int H = nv + static_cast<int>(std::ceil(std::abs(sv) * (nw - 1))) + 1;
+  const bool forward_w = d[w_axis] > 0.0;  // the ray meets slice 0 first
+
+  // Lazy reordering (clipping and the optimiser) of the copy this view uses.
+  for (ObjectState& o : st.objects)
+    if (o.arranged[static_cast<std::size_t>(w_axis)] != st.generation) {
+      arrange_copy(o, w_axis, st.planes, g, options_.optimize, threads);
+      o.arranged[static_cast<std::size_t>(w_axis)] = st.generation;
+      ++counters_.reorders;
+    }
+  const auto t1 = Clock::now();
+
+  // Per-view tables: opacity corrected for the slice spacing along the rays, h / |d_w|.
+  const double slice_distance = g.spacing / std::abs(d[w_axis]);
+  const float k = static_cast<float>(slice_distance / scene.reference_length);
+  const std::size_t n_objects = st.objects.size();
+  st.straight.assign(n_objects, {});
+  st.raw.assign(n_objects, {});
+  st.associated.assign(n_objects, {});
+  st.contour.assign(n_objects, {});
+  st.luts.assign(n_objects, {});
+  st.corrections.assign(1, OpacityCorrection(k));
+  const glm::vec3 to_viewer = glm::vec3(-d);
+  const glm::vec3 light = light_to_world(view, scene.shading);
+  bool need_phong = false;
+  for (const ObjectState& o : st.objects)
+    need_phong = need_phong || uses_phong(o.spec.appearance.lut) || uses_phong(o.spec.clipped.lut);
+  const int codes = st.codec.size();
+  if (need_phong) {
+    st.diffuse.assign(static_cast<std::size_t>(codes), 1.0f);
+    st.specular.assign(static_cast<std::size_t>(codes), 0.0f);
+    const Shading& sh = scene.shading;
+    const bool lit = scene.shading.enabled;
+    const glm::vec3 h = glm::normalize(light + to_viewer);
+    for (int c = 0; c < codes && lit; ++c) {
+      glm::vec3 n = c == GradientCodec::kZero ? to_viewer : st.codec.direction(static_cast<std::uint16_t>(c));
+      if (glm::dot(n, to_viewer) < 0.0f) n = -n;  // two-sided
+      const float diffuse = std::max(0.0f, glm::dot(n, light));
+      st.diffuse[static_cast<std::size_t>(c)] = sh.ambient + sh.diffuse * diffuse;
+      st.specular[static_cast<std::size_t>(c)] =
+          diffuse > 0.0f ? sh.specular * std::pow(std::max(0.0f, glm::dot(n, h)), sh.shininess) : 0.0f;
+    }
+  }
+  for (std::size_t oi = 0; oi < n_objects; ++oi) {
+    ObjectState& o = st.objects[oi];
+    const std::array<const Appearance*, 2> appearances{&o.spec.appearance, &o.spec.clipped};
+    if (uses_contour(o.spec.appearance.lut) || uses_contour(o.spec.clipped.lut)) {
+      std::vector<float>& c = st.contour[oi];
+      c.assign(static_cast<std::size_t>(codes), 0.0f);
+      for (int code = 1; code < codes; ++code)
+        c[static_cast<std::size_t>(code)] = std::pow(
+            std::max(0.0f, 1.0f - std::abs(glm::dot(st.codec.direction(static_cast<std::uint16_t>(code)), to_viewer))),
+            o.spec.contour_exponent);
+    }
+    for (std::size_t b = 0; b < 2; ++b) {
+      const Appearance& a = *appearances[b];
+      std::vector<glm::vec4>& straight = st.straight[oi][b];
+      std::vector<glm::vec4>& raw = st.raw[oi][b];
+      std::vector<glm::vec4>& assoc = st.associated[oi][b];
+      raw.resize(kLut);
+      straight.resize(kLut);
+      assoc.resize(kLut);
+      const bool mip = o.spec.composite == Composite::kMip;
+      for (int q = 0; q < kLut; ++q) {
+        glm::vec4 c = o.tf.evaluate(static_cast<float>(q) / (kLut - 1));
+        c.a *= a.opacity;
+        raw[static_cast<std::size_t>(q)] = c;
+        // MIP: classified once, no segment, no correction (docs/optical-model.md).
+        const float corrected = mip ? c.a : st.corrections[0].alpha(c.a);
+        straight[static_cast<std::size_t>(q)] = glm::vec4(glm::vec3(c), corrected);
+        assoc[static_cast<std::size_t>(q)] = glm::vec4(glm::vec3(c) * corrected, corrected);
+      }
+      BlockLut& L = st.luts[oi][b];
+      L.mode = a.lut;
+      L.straight = straight.data();
+      L.raw = raw.data();
+      L.associated = assoc.data();
+      L.diffuse = need_phong ? st.diffuse.data() : nullptr;
+      L.specular = need_phong ? st.specular.data() : nullptr;
+      L.contour = st.contour[oi].empty() ? nullptr : st.contour[oi].data();
+      L.correction = &st.corrections[0];
+      for (int m = 0; m < 16; ++m) L.weight[static_cast<std::size_t>(m)] = static_cast<float>(m) / 15.0f;
+      L.color = o.spec.color;
+      L.contour_color = o.spec.contour_color;
+      L.opacity = a.opacity;
+      L.outline_opacity = a.outline_opacity;
+      L.code14 = st.codec.bits() == 14;
+    }
+  }
+  const auto t2 = Clock::now();
+  counters_.tables_ms = ms_between(t1, t2);
+
+  // The merged entries of every object for this copy, in front-to-back (or back-to-front) order.
+  struct Item {
+    int slice;
+    std::uint16_t object;
+    const RenderListEntry* entry;
+  };
+  std::vector<Item> items;
+  for (std::size_t oi = 0; oi < n_objects; ++oi)
+    for (const RenderListEntry& e : st.objects[oi].copies[static_cast<std::size_t>(w_axis)].entries)
+      items.push_back({e.slice, static_cast<std::uint16_t>(oi), &e});
+  const bool ascending = forward_w != options_.back_to_front;
+  std::stable_sort(items.begin(), items.end(), [ascending](const Item& a, const Item& b) {
+    return ascending ? a.slice < b.slice : a.slice > b.slice;
+  });
+
+  const std::size_t pixels = static_cast<std::size_t>(W) * H;
+  const bool single_mip = !st.two_level && st.objects.front().spec.composite == Composite::kMip;
+  st.global.assign(pixels, glm::vec4(0.0f));
+  if (single_mip) st.qmax.assign(pixels, -1);
+  if (st.two_level) {
+    st.local.assign(pixels, glm::vec4(0.0f));
+    st.id.assign(pixels, -1);
+    st.qmax.assign(pixels, -1);
+    st.hit.assign(pixels, 0);
+  }
+  const float et = static_cast<float>(options_.early_termination);
+  const bool global_mip = options_.global == Global::kMip;
+
+  // Bands of base-plane rows: every pixel is composited by one thread, in the same entry order
+  // whatever the number of bands, so the image does not depend on the thread count.
+  const int band_rows = std::max(8, (H + 4 * threads - 1) / (4 * threads));
+  const int bands = (H + band_rows - 1) / band_rows;
+  std::uint64_t visited = 0, composited = 0;
+
+  // A representative of a local segment: DVR and surface hold associated RGBA, MIP the largest
+  // 12-bit value, classified here.
+  const auto representative = [&](std::size_t p) -> glm::vec4 {
+    const int o = st.id[p];
+    if (o < 0) return glm::vec4(0.0f);
+    if (st.objects[static_cast<std::size_t>(o)].spec.composite == Composite::kMip) {
+      if (st.qmax[p] < 0) return glm::vec4(0.0f);
+      const glm::vec4& c = st.straight[static_cast<std::size_t>(o)][0][static_cast<std::size_t>(st.qmax[p])];
+      return glm::vec4(glm::vec3(c) * c.a, c.a);
+    }
+    return st.local[p];
+  };
+  const auto flush = [&](std::size_t p) {
+    const glm::vec4 r = representative(p);
+    glm::vec4& G = st.global[p];
+    if (global_mip) G = glm::max(G, r);
+    else G += (1.0f - G.a) * r;
+    st.local[p] = glm::vec4(0.0f);
+    st.qmax[p] = -1;
+    st.hit[p] = 0;
+  };
+
+#pragma omp parallel for schedule(dynamic, 1) num_threads(threads) reduction(+ : visited, composited)
+  for (int band = 0; band < bands; ++band) {
+    const int r0 = band * band_rows, r1 = std::min(H, r0 + band_rows);
+    for (const Item& item : items) {
+      const RenderListEntry& e = *item.entry;
+      const ObjectState& o = st.objects[item.object];
+      const RenderList& list = o.copies[static_cast<std::size_t>(w_axis)];
+      const int ou = static_cast<int>(std::floor(su * e.slice + tu + 0.5)) + e.offset_u;
+      const int ov = static_cast<int>(std::floor(sv * e.slice + tv + 0.5)) + e.offset_v;
+      const int vlo = std::clamp(r0 - ov, 0, kTile), vhi = std::clamp(r1 - ov, 0, kTile);
+      if (vlo >= vhi) continue;
+      for (int block = 0; block < 2; ++block) {
+        const std::uint32_t* begin = list.words.data() + (block == 0 ? e.first : e.first_clipped);
+        const std::uint32_t* end = list.words.data() + (block == 0 ? e.last : e.last_clipped);
+        if (begin == end) continue;
+        const std::uint32_t* lo = std::lower_bound(begin, end, static_cast<std::uint32_t>(vlo) << 8,
+                                                   [](std::uint32_t w, std::uint32_t key) { return Packed::position(w) < key; });
+        const std::uint32_t* hi = std::lower_bound(lo, end, static_cast<std::uint32_t>(vhi) << 8,
+                                                   [](std::uint32_t w, std::uint32_t key) { return Packed::position(w) < key; });
+        if (lo == hi) continue;
+        visited += static_cast<std::uint64_t>(hi - lo);
+        const BlockLut& L = st.luts[item.object][static_cast<std::size_t>(block)];
+        const std::uint16_t* values = list.attributes.value.data() + (lo - list.words.data());
+        const auto run = [&]<LutMode M>() {
+          std::uint64_t n = 0;
+          if (!st.two_level && !single_mip) {
+            if (options_.back_to_front) {
+              for (const std::uint32_t* w = lo; w != hi; ++w) {
+                glm::vec4& G = st.global[static_cast<std::size_t>(ov + static_cast<int>(Packed::v(*w))) * W + ou + Packed::u(*w)];
+                const glm::vec4 c = voxel_color<M>(L, *w, values[w - lo]);
+                G = c + (1.0f - c.a) * G;
+                ++n;
+              }
+            } else {
+              for (const std::uint32_t* w = lo; w != hi; ++w) {
+                glm::vec4& G = st.global[static_cast<std::size_t>(ov + static_cast<int>(Packed::v(*w))) * W + ou + Packed::u(*w)];
+                if (G.a >= et) continue;
+                const glm::vec4 c = voxel_color<M>(L, *w, values[w - lo]);
+                G += (1.0f - G.a) * c;
+                ++n;
+              }
+            }
+          } else if (single_mip) {
+            for (const std::uint32_t* w = lo; w != hi; ++w) {
+              std::int32_t& q = st.qmax[static_cast<std::size_t>(ov + static_cast<int>(Packed::v(*w))) * W + ou + Packed::u(*w)];
+              q = std::max(q, static_cast<std::int32_t>(Packed::main12(*w)));
+              ++n;
+            }
+          } else {
+            const Composite comp = o.spec.composite;
+            for (const std::uint32_t* w = lo; w != hi; ++w) {
+              const std::size_t p = static_cast<std::size_t>(ov + static_cast<int>(Packed::v(*w))) * W + ou + Packed::u(*w);
+              if (!global_mip && st.global[p].a >= et) continue;
+              if (st.id[p] != item.object) {
+                if (st.id[p] >= 0) flush(p);
+                st.id[p] = item.object;
+              }
+              ++n;
+              if (comp == Composite::kMip) {
+                st.qmax[p] = std::max(st.qmax[p], static_cast<std::int32_t>(Packed::main12(*w)));
+              } else if (comp == Composite::kSurface) {
+                if (!st.hit[p]) st.local[p] = voxel_color<M>(L, *w, values[w - lo]), st.hit[p] = 1;
+              } else {
+                glm::vec4& l = st.local[p];
+                l += (1.0f - l.a) * voxel_color<M>(L, *w, values[w - lo]);
+              }
+            }
+          }
+          composited += n;
+        };
+        switch (L.mode) {
+          case LutMode::kValue: run.template operator()<LutMode::kValue>(); break;
+          case LutMode::kShadedValue: run.template operator()<LutMode::kShadedValue>(); break;
+          case LutMode::kGradientOpacity: run.template operator()<LutMode::kGradientOpacity>(); break;
+          case LutMode::kPhong: run.template operator()<LutMode::kPhong>(); break;
+          case LutMode::kOutline: run.template operator()<LutMode::kOutline>(); break;
+          case LutMode::kContour: run.template operator()<LutMode::kContour>(); break;
+        }
+      }
+    }
+    // The front-most segments still in the object buffer (000 §3.4), and MIP's classification.
+    for (int r = r0; r < r1; ++r)
+      for (int x = 0; x < W; ++x) {
+        const std::size_t p = static_cast<std::size_t>(r) * W + x;
+        if (st.two_level) {
+          if (st.id[p] >= 0) flush(p);
+        } else if (single_mip && st.qmax[p] >= 0) {
+          const glm::vec4& c = st.straight[0][0][static_cast<std::size_t>(st.qmax[p])];
+          st.global[p] = glm::vec4(glm::vec3(c) * c.a, c.a);
+        }
+      }
+  }
+  const auto t3 = Clock::now();
+
+  // The warp: each pixel's ray meets the base plane (w = 0) at (P_u + s_u P_w + t_u, P_v + s_v P_w + t_v),
+  // P the ray origin in grid coordinates; bilinear between base-plane pixel centres.
+  const auto base = [&](int x, int y) -> glm::vec4 {
+    if (x < 0 || y < 0 || x >= W || y >= H) return glm::vec4(0.0f);
+    return st.global[static_cast<std::size_t>(y) * W + x];
+  };
+#pragma omp parallel for schedule(static) num_threads(threads)
+  for (int y = 0; y < view.height; ++y)
+    for (int x = 0; x < view.width; ++x) {
+      const Ray ray = view.pixel_ray(x + 0.5, y + 0.5);
+      const glm::dvec3 P = (ray.origin - g.origin) / g.spacing;
+      const double bu = P[ua] + su * P[w_axis] + tu, bv = P[va] + sv * P[w_axis] + tv;
+      if (!(bu > -1.0 && bv > -1.0 && bu < W && bv < H)) continue;
+      const double fu = std::floor(bu), fv = std::floor(bv);
+      const int iu = static_cast<int>(fu), iv = static_cast<int>(fv);
+      const float au = static_cast<float>(bu - fu), av = static_cast<float>(bv - fv);
+      const glm::vec4 c = (base(iu, iv) * (1.0f - au) + base(iu + 1, iv) * au) * (1.0f - av) +
+                          (base(iu, iv + 1) * (1.0f - au) + base(iu + 1, iv + 1) * au) * av;
+      image.at(x, y) = c + (1.0f - c.a) * background;
+    }
+  const auto t4 = Clock::now();
+  stats.phases_ms.push_back({"reorder", ms_between(t0, t1)});
+  stats.phases_ms.push_back({"tables", ms_between(t1, t2)});
+  stats.phases_ms.push_back({"shear", ms_between(t2, t3)});
+  stats.phases_ms.push_back({"warp", ms_between(t3, t4)});
+  stats.voxels += visited;
+  stats.samples += composited;
+  return image;
+}
+
+void register_methods() {
+  register_method(
+      "shearwarp",
+      "RenderList voxel enumeration with shear/warp projection (000 ch. 3-4, 001). Parallel projection.\n"
+      "  objects          [{name, labels: [ids], range: [lo, hi], extract: all|iso|gradient, iso,\n"
+      "                     gradient_threshold, composite: dvr|mip|surface, lut, opacity, outline_opacity,\n"
+      "                     transfer_function, color, contour_color, contour_exponent,\n"
+      "                     clipped: {lut, opacity, outline_opacity}}]; default: one object from the scene's mode\n"
+      "  lut              value | shaded | gradient_opacity | phong | outline | contour\n"
+      "  global           dvr (default) | mip: how objects combine (two-level rendering)\n"
+      "  buffers          auto (default: one buffer where it suffices) | two_level\n"
+      "  clip_planes      [{normal: [x, y, z], offset: d}]: dot(normal, p) > d is clipped\n"
+      "  gradient_bits    12 (default, octahedral) | 14 (polar, 7 + 7 bits)\n"
+      "  early_termination  skip voxels at pixels this opaque (default 1: exact)\n"
+      "  order            front_to_back (default) | back_to_front (the paper's; single-buffer DVR)\n"
+      "  optimize         move non-contributing voxels behind `last` (default true)\n",
+      [](const MethodOptions& o) { return std::make_unique<ShearWarpRenderer>(parse_shear_warp_options(o)); });
+}
+
+}  // namespace hvr::voxellist
