@@ -10,7 +10,8 @@ packages=(cmake g++ make pkg-config
           libglm-dev nlohmann-json3-dev libcli11-dev
           libopenimageio-dev libniftiio-dev libnifti2-dev libznz-dev zlib1g-dev
           libgtest-dev libgmock-dev libbenchmark-dev
-          libegl-dev libgl-dev libegl-mesa0 libgl1-mesa-dri)
+          libegl-dev libgl-dev libegl-mesa0 libgl1-mesa-dri
+          libvolpack1-dev)
 # Installed when the distribution still has it (Mesa 25.1 dropped OSMesa); hvr opens it at run time.
 optional_packages=(libosmesa6)
 

@@ -19,6 +19,7 @@ struct Record {
   std::uint16_t value, gradient;
   float magnitude;
   std::uint16_t object;
+  std::uint8_t hidden;
 };
 
 // The normalised field on the extraction grid, and its gradient (central differences on the
@@ -122,6 +123,7 @@ RenderList build_copy(const std::vector<std::vector<Record>>& slices, std::uint1
   list.attributes.value.resize(count);
   list.attributes.gradient.resize(count);
   list.attributes.magnitude.resize(count);
+  list.attributes.hidden.resize(count);
   std::vector<std::uint32_t> fill(start.begin(), start.end() - 1);
   for (std::size_t k = 0; k < slices.size(); ++k)
     for (const Record& r : slices[k]) {
@@ -135,6 +137,7 @@ RenderList build_copy(const std::vector<std::vector<Record>>& slices, std::uint1
       list.attributes.value[at] = r.value;
       list.attributes.gradient[at] = r.gradient;
       list.attributes.magnitude[at] = r.magnitude;
+      list.attributes.hidden[at] = r.hidden;
     }
   for (int w = 0; w < nw; ++w)
     for (int tv = 0; tv < tiles_v; ++tv)
@@ -148,6 +151,13 @@ RenderList build_copy(const std::vector<std::vector<Record>>& slices, std::uint1
         e.first = start[key];
         e.last = e.first_clipped = e.last_clipped = e.last_in_slice = start[key + 1];
         e.object = object;
+        for (std::uint32_t n = e.first; n < e.last_in_slice; ++n) {
+          const auto u = static_cast<std::uint8_t>(Packed::u(list.words[n])), v = static_cast<std::uint8_t>(Packed::v(list.words[n]));
+          e.u_min = std::min(e.u_min, u);
+          e.u_max = std::max(e.u_max, u);
+          e.v_min = std::min(e.v_min, v);
+          e.v_max = std::max(e.v_max, v);
+        }
         list.entries.push_back(e);
       }
   return list;
@@ -176,6 +186,7 @@ Extraction extract(const Volume& volume, const Volume* labels, const ValueWindow
   const auto t0 = std::chrono::steady_clock::now();
   Extraction out;
   out.grid = extraction_grid(volume);
+  if (rules.empty()) return out;
   const Grid& g = out.grid;
   if (g.dims.x > 65535 || g.dims.y > 65535 || g.dims.z > 65535)
     throw InputError("volume: the isotropic extraction grid would exceed 65535 voxels per axis");
@@ -184,30 +195,35 @@ Extraction extract(const Volume& volume, const Volume* labels, const ValueWindow
   std::vector<std::vector<Record>> slices(static_cast<std::size_t>(g.dims.z));
   const int n_threads = threads > 0 ? threads : omp_get_max_threads();
 
+  // The first object whose membership a grid voxel meets, or -1.
+  const bool constrained = rules.size() > 1 || !rules.front().labels.empty() || rules.front().has_range;
+  const auto object_at = [&](int i, int j, int k, float s) {
+    const int label = labels ? field.label(*labels, i, j, k) : 0;
+    for (std::size_t o = 0; o < rules.size(); ++o)
+      if (member(rules[o], s, label)) return static_cast<int>(o);
+    return -1;
+  };
 #pragma omp parallel for schedule(dynamic, 1) num_threads(n_threads)
   for (int k = 0; k < g.dims.z; ++k) {
     std::vector<Record>& slice = slices[static_cast<std::size_t>(k)];
     for (int j = 0; j < g.dims.y; ++j)
       for (int i = 0; i < g.dims.x; ++i) {
         const float s = field.value(i, j, k);
-        const int label = labels ? field.label(*labels, i, j, k) : 0;
-        int object = -1;
-        for (std::size_t o = 0; o < rules.size(); ++o)
-          if (member(rules[o], s, label)) {
-            object = static_cast<int>(o);
-            break;
-          }
+        const int object = object_at(i, j, k, s);
         if (object < 0) continue;
         const ObjectRule& rule = rules[static_cast<std::size_t>(object)];
         if (rule.criterion == Criterion::kIso) {
           if (!(s >= rule.iso)) continue;
+          // The object's surface: a neighbour below the iso-value, or one that is not the object's
+          // (so that an object touching another one is closed there too).
           bool below = false;
           for (int dk = -1; dk <= 1 && !below; ++dk)
             for (int dj = -1; dj <= 1 && !below; ++dj)
               for (int di = -1; di <= 1 && !below; ++di) {
                 const int x = i + di, y = j + dj, z = k + dk;
                 if (x < 0 || y < 0 || z < 0 || x >= g.dims.x || y >= g.dims.y || z >= g.dims.z) continue;
-                below = field.value(x, y, z) < rule.iso;
+                const float n = field.value(x, y, z);
+                below = n < rule.iso || (constrained && object_at(x, y, z, n) != object);
               }
           if (!below) continue;
         }
@@ -215,9 +231,34 @@ Extraction extract(const Volume& volume, const Volume* labels, const ValueWindow
         const float magnitude = glm::length(grad);
         if (rule.criterion == Criterion::kGradient && !(magnitude >= rule.gradient_threshold)) continue;
         if (keep && !keep(g.origin + glm::dvec3(i, j, k) * g.spacing)) continue;
+        std::uint8_t hidden = 0;
+        if (rule.criterion == Criterion::kIso) {
+          const glm::ivec3 at{i, j, k};
+          for (int a = 0; a < 3; ++a)
+            for (int sign = 0; sign < 2; ++sign) {
+              glm::ivec3 front = at;
+              front[a] += sign == 0 ? -1 : 1;  // a ray travelling +a crossed slice a - 1 first
+              if (front[a] < 0 || front[a] >= g.dims[a]) continue;
+              const int b = (a + 1) % 3, c = (a + 2) % 3;
+              bool inside = true;
+              for (int db = -1; db <= 1 && inside; ++db)
+                for (int dc = -1; dc <= 1 && inside; ++dc) {
+                  glm::ivec3 q = front;
+                  q[b] += db;
+                  q[c] += dc;
+                  if (!(q[b] >= 0 && q[c] >= 0 && q[b] < g.dims[b] && q[c] < g.dims[c])) {
+                    inside = false;
+                    break;
+                  }
+                  const float n = field.value(q.x, q.y, q.z);
+                  inside = n >= rule.iso && (!constrained || object_at(q.x, q.y, q.z, n) == object);
+                }
+              if (inside) hidden = static_cast<std::uint8_t>(hidden | (1u << (2 * a + sign)));
+            }
+        }
         slice.push_back({static_cast<std::uint16_t>(i), static_cast<std::uint16_t>(j),
                          static_cast<std::uint16_t>(std::lround(std::clamp(s, 0.0f, 1.0f) * 65535.0f)),
-                         codec.encode(grad), magnitude, static_cast<std::uint16_t>(object)});
+                         codec.encode(grad), magnitude, static_cast<std::uint16_t>(object), hidden});
       }
   }
   out.scanned = static_cast<std::size_t>(g.dims.x) * g.dims.y * g.dims.z;
@@ -232,7 +273,7 @@ Extraction extract(const Volume& volume, const Volume* labels, const ValueWindow
   std::size_t total = 0;
   for (std::size_t c : counts) total += c;
   // Three copies of word, value, gradient code and magnitude, plus the scan's records.
-  check_memory(static_cast<std::uint64_t>(total) * (3 * 12 + sizeof(Record)), "shearwarp: the RenderLists");
+  check_memory(static_cast<std::uint64_t>(total) * (3 * 13 + sizeof(Record)), "shearwarp: the RenderLists");
   out.objects.resize(rules.size());
 #pragma omp parallel for schedule(dynamic, 1) num_threads(std::min(n_threads, 3)) collapse(2)
   for (int o = 0; o < static_cast<int>(rules.size()); ++o)

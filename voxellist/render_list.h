@@ -38,6 +38,7 @@ struct RenderListEntry {
   std::uint16_t offset_u = 0, offset_v = 0;  // the tile's origin: the coordinates' high bits
   std::uint32_t first = 0, last = 0, first_clipped = 0, last_clipped = 0, last_in_slice = 0;
   std::uint16_t object = 0;
+  std::uint8_t u_min = 255, u_max = 0, v_min = 255, v_max = 0;  // the voxels' in-tile bounds
 };
 
 // The voxel arrays of one axis copy, reordered together.
@@ -45,6 +46,11 @@ struct Attributes {
   std::vector<std::uint16_t> value;     // normalised scalar, 16-bit (value / 65535)
   std::vector<std::uint16_t> gradient;  // GradientCodec code
   std::vector<float> magnitude;         // gradient magnitude, normalised units per world length
+  // Iso-surface voxels: bit 2a + (s < 0) set when the voxel is hidden from every view whose ray
+  // travels along axis a with sign s: the 3 x 3 voxels in front of it (the slice the ray crossed
+  // before) are all inside the surface, so whatever the shear, the ray met an opaque voxel first
+  // (000 §3.1's classification by viewing-direction cluster).
+  std::vector<std::uint8_t> hidden;
 };
 
 struct RenderList {

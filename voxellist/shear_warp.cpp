@@ -188,7 +188,7 @@ struct ObjectState {
   float max_magnitude = 0.0f;
   std::array<RenderList, 3> copies;
   std::array<std::uint64_t, 3> arranged{0, 0, 0};  // the generation each copy's blocks reflect
-  std::array<std::uint64_t, 3> words_built{0, 0, 0};
+  std::array<int, 3> arranged_sign{-1, -1, -1};      // and the direction cluster they were culled for
 };
 
 // What one block's voxels need this frame.
@@ -269,6 +269,7 @@ struct ShearWarpRenderer::State {
   std::vector<glm::vec4> global, local;
   std::vector<std::int32_t> id, qmax;
   std::vector<std::uint8_t> hit;
+  std::vector<std::uint8_t> saturated;  // single-buffer DVR: the pixel reached the early-termination opacity
 };
 
 ShearWarpRenderer::ShearWarpRenderer(const ShearWarpOptions& options)
@@ -377,9 +378,11 @@ struct Contribution {
   float max_magnitude;
   unsigned mip_floor = 0;  // MIP: the smallest 12-bit value with non-zero opacity
   std::vector<std::uint8_t> visible;  // per 12-bit value: alpha > 0
+  std::uint8_t hidden_mask = 0;       // the direction cluster's bit of Attributes::hidden, when it applies
 
-  bool operator()(std::uint16_t value, float magnitude) const {
+  bool operator()(std::uint16_t value, float magnitude, std::uint8_t hidden) const {
     if (!(appearance.opacity > 0.0f)) return false;
+    if (hidden & hidden_mask) return false;
     if (composite == Composite::kMip) return q12(value) >= mip_floor;
     switch (appearance.lut) {
       case LutMode::kValue:
@@ -396,7 +399,7 @@ struct Contribution {
 };
 
 Contribution make_contribution(const ObjectState& o, const Appearance& a, bool optimize) {
-  Contribution c{o.spec.composite, a, &o.tf, o.max_magnitude, 0, {}};
+  Contribution c{o.spec.composite, a, &o.tf, o.max_magnitude, 0, {}, 0};
   c.visible.assign(kLut, 1);
   if (!optimize) {
     c.appearance.opacity = 1.0f;
@@ -418,11 +421,20 @@ Contribution make_contribution(const ObjectState& o, const Appearance& a, bool o
 // Reorders every entry of one copy into its four blocks (clipped or not, contributing or not),
 // keeping each block in extraction order, and rebuilds the renderable words of each block for
 // its LUT mode. One scan with a counting sort per entry; no re-extraction.
-static void arrange_copy(ObjectState& o, int axis, const std::vector<ClipPlane>& planes, const Grid& grid,
+// `sign`: 0 for views whose ray travels +axis, 1 for -axis.
+static void arrange_copy(ObjectState& o, int axis, int sign, const std::vector<ClipPlane>& planes, const Grid& grid,
                          bool optimize, int threads) {
   RenderList& list = o.copies[static_cast<std::size_t>(axis)];
-  const Contribution normal = make_contribution(o, o.spec.appearance, optimize);
+  Contribution normal = make_contribution(o, o.spec.appearance, optimize);
   const Contribution clipped = make_contribution(o, o.spec.clipped, optimize);
+  // Iso-surface voxels behind an opaque layer of their own object, for this direction cluster.
+  // Exact only while every voxel of the layer is drawn opaque: opacity 1, a colour-only LUT mode,
+  // DVR or surface compositing, and nothing clipped away (clipping would open the layer).
+  const LutMode lut = o.spec.appearance.lut;
+  if (optimize && o.spec.rule.criterion == Criterion::kIso && planes.empty() && o.spec.appearance.opacity >= 1.0f &&
+      o.spec.composite != Composite::kMip && (lut == LutMode::kPhong || lut == LutMode::kContour ||
+                                               (lut == LutMode::kOutline && !o.spec.appearance.outline_opacity)))
+    normal.hidden_mask = static_cast<std::uint8_t>(1u << (2 * axis + sign));
   const std::array<int, 3> axes = copy_axes(axis);
   const int n = static_cast<int>(list.entries.size());
 #pragma omp parallel num_threads(threads)
@@ -430,7 +442,7 @@ static void arrange_copy(ObjectState& o, int axis, const std::vector<ClipPlane>&
     std::vector<std::uint32_t> words;
     std::vector<std::uint16_t> value, gradient;
     std::vector<float> magnitude;
-    std::vector<std::uint8_t> key;
+    std::vector<std::uint8_t> key, hidden;
 #pragma omp for schedule(dynamic, 4)
     for (int e = 0; e < n; ++e) {
       RenderListEntry& entry = list.entries[static_cast<std::size_t>(e)];
@@ -453,7 +465,7 @@ static void arrange_copy(ObjectState& o, int axis, const std::vector<ClipPlane>&
             }
         }
         const Contribution& c = is_clipped ? clipped : normal;
-        const bool contributes = c(list.attributes.value[at], list.attributes.magnitude[at]);
+        const bool contributes = c(list.attributes.value[at], list.attributes.magnitude[at], list.attributes.hidden[at]);
         key[i] = static_cast<std::uint8_t>((is_clipped ? 2 : 0) + (contributes ? 0 : 1));
         ++bucket[key[i]];
       }
@@ -465,6 +477,7 @@ static void arrange_copy(ObjectState& o, int axis, const std::vector<ClipPlane>&
       value.resize(count);
       gradient.resize(count);
       magnitude.resize(count);
+      hidden.resize(count);
       for (std::uint32_t i = 0; i < count; ++i) {
         const std::uint32_t to = start[key[i]]++;
         const std::uint32_t at = b + i;
@@ -472,6 +485,7 @@ static void arrange_copy(ObjectState& o, int axis, const std::vector<ClipPlane>&
         value[to] = list.attributes.value[at];
         gradient[to] = list.attributes.gradient[at];
         magnitude[to] = list.attributes.magnitude[at];
+        hidden[to] = list.attributes.hidden[at];
       }
       for (std::uint32_t i = 0; i < count; ++i) {
         const bool in_clipped = b + i >= entry.first_clipped;
@@ -480,6 +494,7 @@ static void arrange_copy(ObjectState& o, int axis, const std::vector<ClipPlane>&
         list.attributes.value[b + i] = value[i];
         list.attributes.gradient[b + i] = gradient[i];
         list.attributes.magnitude[b + i] = magnitude[i];
+        list.attributes.hidden[b + i] = hidden[i];
       }
     }
   }
@@ -514,12 +529,17 @@ Image ShearWarpRenderer::render(const View& view, FrameStats& stats) {
   const bool forward_w = d[w_axis] > 0.0;  // the ray meets slice 0 first
 
   // Lazy reordering (clipping and the optimiser) of the copy this view uses.
-  for (ObjectState& o : st.objects)
-    if (o.arranged[static_cast<std::size_t>(w_axis)] != st.generation) {
-      arrange_copy(o, w_axis, st.planes, g, options_.optimize, threads);
-      o.arranged[static_cast<std::size_t>(w_axis)] = st.generation;
+  const int sign = forward_w ? 0 : 1;
+  for (ObjectState& o : st.objects) {
+    const std::size_t a = static_cast<std::size_t>(w_axis);
+    const bool cluster_matters = o.spec.rule.criterion == Criterion::kIso;
+    if (o.arranged[a] != st.generation || (cluster_matters && o.arranged_sign[a] != sign)) {
+      arrange_copy(o, w_axis, sign, st.planes, g, options_.optimize, threads);
+      o.arranged[a] = st.generation;
+      o.arranged_sign[a] = sign;
       ++counters_.reorders;
     }
+  }
   const auto t1 = Clock::now();
 
   // Per-view tables: opacity corrected for the slice spacing along the rays, h / |d_w|.
@@ -531,7 +551,12 @@ Image ShearWarpRenderer::render(const View& view, FrameStats& stats) {
   st.associated.assign(n_objects, {});
   st.contour.assign(n_objects, {});
   st.luts.assign(n_objects, {});
-  st.corrections.assign(1, OpacityCorrection(k));
+  bool need_correction_table = false;  // only the gradient-opacity mode corrects per voxel
+  for (const ObjectState& o : st.objects)
+    need_correction_table = need_correction_table || o.spec.appearance.lut == LutMode::kGradientOpacity ||
+                            (!st.planes.empty() && o.spec.clipped.lut == LutMode::kGradientOpacity);
+  st.corrections.clear();
+  if (need_correction_table) st.corrections.emplace_back(k);
   const glm::vec3 to_viewer = glm::vec3(-d);
   const glm::vec3 light = light_to_world(view, scene.shading);
   bool need_phong = false;
@@ -564,39 +589,43 @@ Image ShearWarpRenderer::render(const View& view, FrameStats& stats) {
             std::max(0.0f, 1.0f - std::abs(glm::dot(st.codec.direction(static_cast<std::uint16_t>(code)), to_viewer))),
             o.spec.contour_exponent);
     }
-    for (std::size_t b = 0; b < 2; ++b) {
+    // The clipped block's tables only when something can be clipped.
+    for (std::size_t b = 0; b < (st.planes.empty() ? 1u : 2u); ++b) {
       const Appearance& a = *appearances[b];
-      std::vector<glm::vec4>& straight = st.straight[oi][b];
-      std::vector<glm::vec4>& raw = st.raw[oi][b];
-      std::vector<glm::vec4>& assoc = st.associated[oi][b];
-      raw.resize(kLut);
-      straight.resize(kLut);
-      assoc.resize(kLut);
-      const bool mip = o.spec.composite == Composite::kMip;
-      for (int q = 0; q < kLut; ++q) {
-        glm::vec4 c = o.tf.evaluate(static_cast<float>(q) / (kLut - 1));
-        c.a *= a.opacity;
-        raw[static_cast<std::size_t>(q)] = c;
-        // MIP: classified once, no segment, no correction (docs/optical-model.md).
-        const float corrected = mip ? c.a : st.corrections[0].alpha(c.a);
-        straight[static_cast<std::size_t>(q)] = glm::vec4(glm::vec3(c), corrected);
-        assoc[static_cast<std::size_t>(q)] = glm::vec4(glm::vec3(c) * corrected, corrected);
-      }
       BlockLut& L = st.luts[oi][b];
       L.mode = a.lut;
-      L.straight = straight.data();
-      L.raw = raw.data();
-      L.associated = assoc.data();
       L.diffuse = need_phong ? st.diffuse.data() : nullptr;
       L.specular = need_phong ? st.specular.data() : nullptr;
       L.contour = st.contour[oi].empty() ? nullptr : st.contour[oi].data();
-      L.correction = &st.corrections[0];
+      L.correction = need_correction_table ? &st.corrections[0] : nullptr;
       for (int m = 0; m < 16; ++m) L.weight[static_cast<std::size_t>(m)] = static_cast<float>(m) / 15.0f;
       L.color = o.spec.color;
       L.contour_color = o.spec.contour_color;
       L.opacity = a.opacity;
       L.outline_opacity = a.outline_opacity;
       L.code14 = st.codec.bits() == 14;
+      const bool mip = o.spec.composite == Composite::kMip;
+      const bool value_lut = mip || a.lut == LutMode::kValue || a.lut == LutMode::kShadedValue ||
+                             a.lut == LutMode::kGradientOpacity;
+      if (!value_lut) continue;  // the surface modes read no transfer function
+      std::vector<glm::vec4>& straight = st.straight[oi][b];
+      std::vector<glm::vec4>& raw = st.raw[oi][b];
+      std::vector<glm::vec4>& assoc = st.associated[oi][b];
+      raw.resize(kLut);
+      straight.resize(kLut);
+      assoc.resize(kLut);
+      for (int q = 0; q < kLut; ++q) {
+        glm::vec4 c = o.tf.evaluate(static_cast<float>(q) / (kLut - 1));
+        c.a *= a.opacity;
+        raw[static_cast<std::size_t>(q)] = c;
+        // MIP: classified once, no segment, no correction (docs/optical-model.md).
+        const float corrected = mip || !(c.a > 0.0f) ? c.a : c.a >= 1.0f ? 1.0f : -std::expm1(k * std::log1p(-c.a));
+        straight[static_cast<std::size_t>(q)] = glm::vec4(glm::vec3(c), corrected);
+        assoc[static_cast<std::size_t>(q)] = glm::vec4(glm::vec3(c) * corrected, corrected);
+      }
+      L.straight = straight.data();
+      L.raw = raw.data();
+      L.associated = assoc.data();
     }
   }
   const auto t2 = Clock::now();
@@ -617,9 +646,29 @@ Image ShearWarpRenderer::render(const View& view, FrameStats& stats) {
     return ascending ? a.slice < b.slice : a.slice > b.slice;
   });
 
-  const std::size_t pixels = static_cast<std::size_t>(W) * H;
+  // Base-plane buffers with a one-pixel border of zeros (the warp reads past the edges without tests):
+  // pixel (row, column) is at (row + 1) * stride + column + 1.
+  const std::size_t stride = static_cast<std::size_t>(W) + 2;
+  const std::size_t pixels = stride * static_cast<std::size_t>(H + 2);
+  // The base-plane rectangle any voxel can reach this frame: the warp maps only the pixels over it.
+  int box_u0 = W, box_u1 = -1, box_v0 = H, box_v1 = -1;
+  for (const Item& item : items) {
+    const RenderListEntry& e = *item.entry;
+    const int ou = static_cast<int>(std::floor(su * e.slice + tu + 0.5)) + e.offset_u;
+    const int ov = static_cast<int>(std::floor(sv * e.slice + tv + 0.5)) + e.offset_v;
+    box_u0 = std::min(box_u0, ou + e.u_min);
+    box_u1 = std::max(box_u1, ou + e.u_max);
+    box_v0 = std::min(box_v0, ov + e.v_min);
+    box_v1 = std::max(box_v1, ov + e.v_max);
+  }
   const bool single_mip = !st.two_level && st.objects.front().spec.composite == Composite::kMip;
-  st.global.assign(pixels, glm::vec4(0.0f));
+  st.global.resize(pixels);
+  st.saturated.resize(pixels);
+#pragma omp parallel for schedule(static) num_threads(threads)
+  for (int r = 0; r < H + 2; ++r) {
+    std::fill_n(st.global.begin() + static_cast<std::ptrdiff_t>(static_cast<std::size_t>(r) * stride), stride, glm::vec4(0.0f));
+    std::fill_n(st.saturated.begin() + static_cast<std::ptrdiff_t>(static_cast<std::size_t>(r) * stride), stride, std::uint8_t{0});
+  }
   if (single_mip) st.qmax.assign(pixels, -1);
   if (st.two_level) {
     st.local.assign(pixels, glm::vec4(0.0f));
@@ -667,6 +716,8 @@ Image ShearWarpRenderer::render(const View& view, FrameStats& stats) {
       const RenderList& list = o.copies[static_cast<std::size_t>(w_axis)];
       const int ou = static_cast<int>(std::floor(su * e.slice + tu + 0.5)) + e.offset_u;
       const int ov = static_cast<int>(std::floor(sv * e.slice + tv + 0.5)) + e.offset_v;
+      const std::size_t origin = static_cast<std::size_t>(ov + 1) * stride + static_cast<std::size_t>(ou + 1);
+      const auto at = [origin, stride](std::uint32_t w) { return origin + Packed::v(w) * stride + Packed::u(w); };
       const int vlo = std::clamp(r0 - ov, 0, kTile), vhi = std::clamp(r1 - ov, 0, kTile);
       if (vlo >= vhi) continue;
       for (int block = 0; block < 2; ++block) {
@@ -686,30 +737,34 @@ Image ShearWarpRenderer::render(const View& view, FrameStats& stats) {
           if (!st.two_level && !single_mip) {
             if (options_.back_to_front) {
               for (const std::uint32_t* w = lo; w != hi; ++w) {
-                glm::vec4& G = st.global[static_cast<std::size_t>(ov + static_cast<int>(Packed::v(*w))) * W + ou + Packed::u(*w)];
+                glm::vec4& G = st.global[at(*w)];
                 const glm::vec4 c = voxel_color<M>(L, *w, values[w - lo]);
                 G = c + (1.0f - c.a) * G;
                 ++n;
               }
             } else {
+              // The saturation bytes (a fifth of the colour buffer's cache footprint) decide the skip.
+              std::uint8_t* saturated = st.saturated.data();
               for (const std::uint32_t* w = lo; w != hi; ++w) {
-                glm::vec4& G = st.global[static_cast<std::size_t>(ov + static_cast<int>(Packed::v(*w))) * W + ou + Packed::u(*w)];
-                if (G.a >= et) continue;
+                const std::size_t p = at(*w);
+                if (saturated[p]) continue;
+                glm::vec4& G = st.global[p];
                 const glm::vec4 c = voxel_color<M>(L, *w, values[w - lo]);
                 G += (1.0f - G.a) * c;
+                if (G.a >= et) saturated[p] = 1;
                 ++n;
               }
             }
           } else if (single_mip) {
             for (const std::uint32_t* w = lo; w != hi; ++w) {
-              std::int32_t& q = st.qmax[static_cast<std::size_t>(ov + static_cast<int>(Packed::v(*w))) * W + ou + Packed::u(*w)];
+              std::int32_t& q = st.qmax[at(*w)];
               q = std::max(q, static_cast<std::int32_t>(Packed::main12(*w)));
               ++n;
             }
           } else {
             const Composite comp = o.spec.composite;
             for (const std::uint32_t* w = lo; w != hi; ++w) {
-              const std::size_t p = static_cast<std::size_t>(ov + static_cast<int>(Packed::v(*w))) * W + ou + Packed::u(*w);
+              const std::size_t p = at(*w);
               if (!global_mip && st.global[p].a >= et) continue;
               if (st.id[p] != item.object) {
                 if (st.id[p] >= 0) flush(p);
@@ -741,7 +796,7 @@ Image ShearWarpRenderer::render(const View& view, FrameStats& stats) {
     // The front-most segments still in the object buffer (000 §3.4), and MIP's classification.
     for (int r = r0; r < r1; ++r)
       for (int x = 0; x < W; ++x) {
-        const std::size_t p = static_cast<std::size_t>(r) * W + x;
+        const std::size_t p = static_cast<std::size_t>(r + 1) * stride + static_cast<std::size_t>(x + 1);
         if (st.two_level) {
           if (st.id[p] >= 0) flush(p);
         } else if (single_mip && st.qmax[p] >= 0) {
@@ -753,25 +808,45 @@ Image ShearWarpRenderer::render(const View& view, FrameStats& stats) {
   const auto t3 = Clock::now();
 
   // The warp: each pixel's ray meets the base plane (w = 0) at (P_u + s_u P_w + t_u, P_v + s_v P_w + t_v),
-  // P the ray origin in grid coordinates; bilinear between base-plane pixel centres.
-  const auto base = [&](int x, int y) -> glm::vec4 {
-    if (x < 0 || y < 0 || x >= W || y >= H) return glm::vec4(0.0f);
-    return st.global[static_cast<std::size_t>(y) * W + x];
+  // P the ray origin in grid coordinates, an affine function of the pixel; bilinear between
+  // base-plane pixel centres, zero outside.
+  const auto base_point = [&](double px, double py) {
+    const Ray ray = view.pixel_ray(px, py);
+    const glm::dvec3 P = (ray.origin - g.origin) / g.spacing;
+    return glm::dvec2(P[ua] + su * P[w_axis] + tu, P[va] + sv * P[w_axis] + tv);
   };
+  const glm::dvec2 b00 = base_point(0.5, 0.5);
+  const glm::dvec2 bx = base_point(1.5, 0.5) - b00, by = base_point(0.5, 1.5) - b00;
+  const glm::vec4* global = st.global.data();
 #pragma omp parallel for schedule(static) num_threads(threads)
-  for (int y = 0; y < view.height; ++y)
-    for (int x = 0; x < view.width; ++x) {
-      const Ray ray = view.pixel_ray(x + 0.5, y + 0.5);
-      const glm::dvec3 P = (ray.origin - g.origin) / g.spacing;
-      const double bu = P[ua] + su * P[w_axis] + tu, bv = P[va] + sv * P[w_axis] + tv;
+  for (int y = 0; y < view.height; ++y) {
+    const glm::dvec2 row = b00 + by * static_cast<double>(y);
+    glm::vec4* out = &image.at(0, y);
+    // The x for which (bu, bv) is within a pixel of the box: two linear inequalities each.
+    double x0 = 0.0, x1 = view.width - 1.0;
+    const auto clip = [&x0, &x1](double start, double slope, double lo, double hi) {
+      if (std::abs(slope) < 1e-12) {
+        if (!(start > lo && start < hi)) x1 = -1.0;
+        return;
+      }
+      double a = (lo - start) / slope, b = (hi - start) / slope;
+      if (a > b) std::swap(a, b);
+      x0 = std::max(x0, std::floor(a));
+      x1 = std::min(x1, std::ceil(b));
+    };
+    clip(row.x, bx.x, box_u0 - 1.0, box_u1 + 1.0);
+    clip(row.y, bx.y, box_v0 - 1.0, box_v1 + 1.0);
+    if (x1 < x0) continue;
+    for (int x = static_cast<int>(x0); x <= static_cast<int>(x1); ++x) {
+      const double bu = row.x + bx.x * x, bv = row.y + bx.y * x;
       if (!(bu > -1.0 && bv > -1.0 && bu < W && bv < H)) continue;
       const double fu = std::floor(bu), fv = std::floor(bv);
-      const int iu = static_cast<int>(fu), iv = static_cast<int>(fv);
       const float au = static_cast<float>(bu - fu), av = static_cast<float>(bv - fv);
-      const glm::vec4 c = (base(iu, iv) * (1.0f - au) + base(iu + 1, iv) * au) * (1.0f - av) +
-                          (base(iu, iv + 1) * (1.0f - au) + base(iu + 1, iv + 1) * au) * av;
-      image.at(x, y) = c + (1.0f - c.a) * background;
+      const glm::vec4* p = global + static_cast<std::size_t>(static_cast<int>(fv) + 1) * stride + static_cast<std::size_t>(static_cast<int>(fu) + 1);
+      const glm::vec4 c = (p[0] * (1.0f - au) + p[1] * au) * (1.0f - av) + (p[stride] * (1.0f - au) + p[stride + 1] * au) * av;
+      out[x] = c + (1.0f - c.a) * background;
     }
+  }
   const auto t4 = Clock::now();
   stats.phases_ms.push_back({"reorder", ms_between(t0, t1)});
   stats.phases_ms.push_back({"tables", ms_between(t1, t2)});
