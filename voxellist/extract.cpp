@@ -19,7 +19,7 @@ struct Record {
   std::uint16_t value, gradient;
   float magnitude;
   std::uint16_t object;
-  std::uint8_t hidden;
+  std::uint32_t hidden;
 };
 
 // The normalised field on the extraction grid, and its gradient (central differences on the
@@ -137,7 +137,7 @@ RenderList build_copy(const std::vector<std::vector<Record>>& slices, std::uint1
       list.attributes.value[at] = r.value;
       list.attributes.gradient[at] = r.gradient;
       list.attributes.magnitude[at] = r.magnitude;
-      list.attributes.hidden[at] = r.hidden;
+      list.attributes.hidden[at] = static_cast<std::uint8_t>(r.hidden >> (8 * axis));
     }
   for (int w = 0; w < nw; ++w)
     for (int tv = 0; tv < tiles_v; ++tv)
@@ -231,30 +231,38 @@ Extraction extract(const Volume& volume, const Volume* labels, const ValueWindow
         const float magnitude = glm::length(grad);
         if (rule.criterion == Criterion::kGradient && !(magnitude >= rule.gradient_threshold)) continue;
         if (keep && !keep(g.origin + glm::dvec3(i, j, k) * g.spacing)) continue;
-        std::uint8_t hidden = 0;
+        std::uint32_t hidden = 0;  // byte a: the clusters of copy a (render_list.h)
         if (rule.criterion == Criterion::kIso) {
           const glm::ivec3 at{i, j, k};
-          for (int a = 0; a < 3; ++a)
+          for (int a = 0; a < 3; ++a) {
+            const std::array<int, 3> axes = copy_axes(a);
             for (int sign = 0; sign < 2; ++sign) {
               glm::ivec3 front = at;
               front[a] += sign == 0 ? -1 : 1;  // a ray travelling +a crossed slice a - 1 first
               if (front[a] < 0 || front[a] >= g.dims[a]) continue;
-              const int b = (a + 1) % 3, c = (a + 2) % 3;
-              bool inside = true;
-              for (int db = -1; db <= 1 && inside; ++db)
-                for (int dc = -1; dc <= 1 && inside; ++dc) {
+              bool in[3][3];  // [du + 1][dv + 1]: inside the object's surface
+              for (int du = -1; du <= 1; ++du)
+                for (int dv = -1; dv <= 1; ++dv) {
                   glm::ivec3 q = front;
-                  q[b] += db;
-                  q[c] += dc;
-                  if (!(q[b] >= 0 && q[c] >= 0 && q[b] < g.dims[b] && q[c] < g.dims[c])) {
-                    inside = false;
-                    break;
+                  q[axes[0]] += du;
+                  q[axes[1]] += dv;
+                  bool inside = q[axes[0]] >= 0 && q[axes[1]] >= 0 && q[axes[0]] < g.dims[axes[0]] && q[axes[1]] < g.dims[axes[1]];
+                  if (inside) {
+                    const float n = field.value(q.x, q.y, q.z);
+                    inside = n >= rule.iso && (!constrained || object_at(q.x, q.y, q.z, n) == object);
                   }
-                  const float n = field.value(q.x, q.y, q.z);
-                  inside = n >= rule.iso && (!constrained || object_at(q.x, q.y, q.z, n) == object);
+                  in[du + 1][dv + 1] = inside;
                 }
-              if (inside) hidden = static_cast<std::uint8_t>(hidden | (1u << (2 * a + sign)));
+              // The voxel of the front slice on the same base-plane pixel is at u + {0, 1} when the
+              // per-slice shift grows toward the front (s >= 0 seen from slice w - 1), else u + {-1, 0}.
+              for (int su_neg = 0; su_neg < 2; ++su_neg)
+                for (int sv_neg = 0; sv_neg < 2; ++sv_neg) {
+                  const int u0 = (sign == 0) == (su_neg == 0) ? 1 : 0, v0 = (sign == 0) == (sv_neg == 0) ? 1 : 0;
+                  if (in[u0][v0] && in[u0 + 1][v0] && in[u0][v0 + 1] && in[u0 + 1][v0 + 1])
+                    hidden |= 1u << (8 * a + 4 * sign + 2 * su_neg + sv_neg);
+                }
             }
+          }
         }
         slice.push_back({static_cast<std::uint16_t>(i), static_cast<std::uint16_t>(j),
                          static_cast<std::uint16_t>(std::lround(std::clamp(s, 0.0f, 1.0f) * 65535.0f)),

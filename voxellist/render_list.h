@@ -46,10 +46,11 @@ struct Attributes {
   std::vector<std::uint16_t> value;     // normalised scalar, 16-bit (value / 65535)
   std::vector<std::uint16_t> gradient;  // GradientCodec code
   std::vector<float> magnitude;         // gradient magnitude, normalised units per world length
-  // Iso-surface voxels: bit 2a + (s < 0) set when the voxel is hidden from every view whose ray
-  // travels along axis a with sign s: the 3 x 3 voxels in front of it (the slice the ray crossed
-  // before) are all inside the surface, so whatever the shear, the ray met an opaque voxel first
-  // (000 §3.1's classification by viewing-direction cluster).
+  // Iso-surface voxels: bit 4 * (ray travels -w) + 2 * (s_u < 0) + (s_v < 0) set when the voxel
+  // is hidden from every view of that direction cluster (000 §3.1 classifies by viewing-direction
+  // cluster): the voxels of the slice in front of it that can share its base-plane pixel (a 2 x 2
+  // block, given the signs of the per-slice shear) are all inside the surface, so the ray met an
+  // opaque voxel of the object before it.
   std::vector<std::uint8_t> hidden;
 };
 

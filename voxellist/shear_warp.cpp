@@ -188,7 +188,7 @@ struct ObjectState {
   float max_magnitude = 0.0f;
   std::array<RenderList, 3> copies;
   std::array<std::uint64_t, 3> arranged{0, 0, 0};  // the generation each copy's blocks reflect
-  std::array<int, 3> arranged_sign{-1, -1, -1};      // and the direction cluster they were culled for
+  std::array<int, 3> arranged_cluster{-1, -1, -1};   // and the direction cluster they were culled for
 };
 
 // What one block's voxels need this frame.
@@ -270,6 +270,10 @@ struct ShearWarpRenderer::State {
   std::vector<std::int32_t> id, qmax;
   std::vector<std::uint8_t> hit;
   std::vector<std::uint8_t> saturated;  // single-buffer DVR: the pixel reached the early-termination opacity
+  // The region of global/saturated the last frame wrote (padded coordinates), so that only it is
+  // cleared; everything else is still zero. Reset when the base plane's shape changes.
+  std::size_t buffer_stride = 0, buffer_pixels = 0;
+  int dirty_r0 = 0, dirty_r1 = -1, dirty_c0 = 0, dirty_c1 = -1;
 };
 
 ShearWarpRenderer::ShearWarpRenderer(const ShearWarpOptions& options)
@@ -421,8 +425,8 @@ Contribution make_contribution(const ObjectState& o, const Appearance& a, bool o
 // Reorders every entry of one copy into its four blocks (clipped or not, contributing or not),
 // keeping each block in extraction order, and rebuilds the renderable words of each block for
 // its LUT mode. One scan with a counting sort per entry; no re-extraction.
-// `sign`: 0 for views whose ray travels +axis, 1 for -axis.
-static void arrange_copy(ObjectState& o, int axis, int sign, const std::vector<ClipPlane>& planes, const Grid& grid,
+// `cluster`: the view's direction cluster, 4 * (ray travels -axis) + 2 * (s_u < 0) + (s_v < 0).
+static void arrange_copy(ObjectState& o, int axis, int cluster, const std::vector<ClipPlane>& planes, const Grid& grid,
                          bool optimize, int threads) {
   RenderList& list = o.copies[static_cast<std::size_t>(axis)];
   Contribution normal = make_contribution(o, o.spec.appearance, optimize);
@@ -434,7 +438,7 @@ static void arrange_copy(ObjectState& o, int axis, int sign, const std::vector<C
   if (optimize && o.spec.rule.criterion == Criterion::kIso && planes.empty() && o.spec.appearance.opacity >= 1.0f &&
       o.spec.composite != Composite::kMip && (lut == LutMode::kPhong || lut == LutMode::kContour ||
                                                (lut == LutMode::kOutline && !o.spec.appearance.outline_opacity)))
-    normal.hidden_mask = static_cast<std::uint8_t>(1u << (2 * axis + sign));
+    normal.hidden_mask = static_cast<std::uint8_t>(1u << cluster);
   const std::array<int, 3> axes = copy_axes(axis);
   const int n = static_cast<int>(list.entries.size());
 #pragma omp parallel num_threads(threads)
@@ -504,6 +508,7 @@ Image ShearWarpRenderer::render(const View& view, FrameStats& stats) {
   State& st = *state_;
   const Scene& scene = *st.scene;
   const glm::vec4 background = scene.background;
+  const auto t_start = Clock::now();
   Image image(view.width, view.height, background);
   if (st.empty || st.objects.empty()) return image;
   if (view.projection != Projection::kOrthographic)
@@ -529,14 +534,14 @@ Image ShearWarpRenderer::render(const View& view, FrameStats& stats) {
   const bool forward_w = d[w_axis] > 0.0;  // the ray meets slice 0 first
 
   // Lazy reordering (clipping and the optimiser) of the copy this view uses.
-  const int sign = forward_w ? 0 : 1;
+  const int cluster = (forward_w ? 0 : 4) + (su < 0.0 ? 2 : 0) + (sv < 0.0 ? 1 : 0);
   for (ObjectState& o : st.objects) {
     const std::size_t a = static_cast<std::size_t>(w_axis);
     const bool cluster_matters = o.spec.rule.criterion == Criterion::kIso;
-    if (o.arranged[a] != st.generation || (cluster_matters && o.arranged_sign[a] != sign)) {
-      arrange_copy(o, w_axis, sign, st.planes, g, options_.optimize, threads);
+    if (o.arranged[a] != st.generation || (cluster_matters && o.arranged_cluster[a] != cluster)) {
+      arrange_copy(o, w_axis, cluster, st.planes, g, options_.optimize, threads);
       o.arranged[a] = st.generation;
-      o.arranged_sign[a] = sign;
+      o.arranged_cluster[a] = cluster;
       ++counters_.reorders;
     }
   }
@@ -662,13 +667,26 @@ Image ShearWarpRenderer::render(const View& view, FrameStats& stats) {
     box_v1 = std::max(box_v1, ov + e.v_max);
   }
   const bool single_mip = !st.two_level && st.objects.front().spec.composite == Composite::kMip;
-  st.global.resize(pixels);
-  st.saturated.resize(pixels);
+  if (st.buffer_stride != stride || st.buffer_pixels != pixels) {
+    st.global.assign(pixels, glm::vec4(0.0f));
+    st.saturated.assign(pixels, 0);
+    st.buffer_stride = stride;
+    st.buffer_pixels = pixels;
+  } else {
+    // Only what the last frame wrote is not zero.
+    const int c0 = st.dirty_c0, n = st.dirty_c1 - st.dirty_c0 + 1;
 #pragma omp parallel for schedule(static) num_threads(threads)
-  for (int r = 0; r < H + 2; ++r) {
-    std::fill_n(st.global.begin() + static_cast<std::ptrdiff_t>(static_cast<std::size_t>(r) * stride), stride, glm::vec4(0.0f));
-    std::fill_n(st.saturated.begin() + static_cast<std::ptrdiff_t>(static_cast<std::size_t>(r) * stride), stride, std::uint8_t{0});
+    for (int r = st.dirty_r0; r <= st.dirty_r1; ++r) {
+      const std::size_t at = static_cast<std::size_t>(r) * stride + static_cast<std::size_t>(c0);
+      std::fill_n(st.global.begin() + static_cast<std::ptrdiff_t>(at), n, glm::vec4(0.0f));
+      std::fill_n(st.saturated.begin() + static_cast<std::ptrdiff_t>(at), n, std::uint8_t{0});
+    }
   }
+  // This frame writes inside the voxels' box (padded: +1).
+  st.dirty_r0 = std::max(0, box_v0 + 1);
+  st.dirty_r1 = std::min(H + 1, box_v1 + 1);
+  st.dirty_c0 = std::max(0, box_u0 + 1);
+  st.dirty_c1 = std::min(W + 1, box_u1 + 1);
   if (single_mip) st.qmax.assign(pixels, -1);
   if (st.two_level) {
     st.local.assign(pixels, glm::vec4(0.0f));
@@ -679,6 +697,7 @@ Image ShearWarpRenderer::render(const View& view, FrameStats& stats) {
   const float et = static_cast<float>(options_.early_termination);
   const bool global_mip = options_.global == Global::kMip;
 
+  const auto t_setup = Clock::now();
   // Bands of base-plane rows: every pixel is composited by one thread, in the same entry order
   // whatever the number of bands, so the image does not depend on the thread count.
   const int band_rows = std::max(8, (H + 4 * threads - 1) / (4 * threads));
@@ -837,20 +856,22 @@ Image ShearWarpRenderer::render(const View& view, FrameStats& stats) {
     clip(row.x, bx.x, box_u0 - 1.0, box_u1 + 1.0);
     clip(row.y, bx.y, box_v0 - 1.0, box_v1 + 1.0);
     if (x1 < x0) continue;
-    for (int x = static_cast<int>(x0); x <= static_cast<int>(x1); ++x) {
-      const double bu = row.x + bx.x * x, bv = row.y + bx.y * x;
+    double bu = row.x + bx.x * x0, bv = row.y + bx.y * x0;
+    for (int x = static_cast<int>(x0); x <= static_cast<int>(x1); ++x, bu += bx.x, bv += bx.y) {
       if (!(bu > -1.0 && bv > -1.0 && bu < W && bv < H)) continue;
-      const double fu = std::floor(bu), fv = std::floor(bv);
-      const float au = static_cast<float>(bu - fu), av = static_cast<float>(bv - fv);
-      const glm::vec4* p = global + static_cast<std::size_t>(static_cast<int>(fv) + 1) * stride + static_cast<std::size_t>(static_cast<int>(fu) + 1);
+      const int iu = static_cast<int>(bu + 1.0) - 1, iv = static_cast<int>(bv + 1.0) - 1;  // floor on (-1, W)
+      const float au = static_cast<float>(bu - iu), av = static_cast<float>(bv - iv);
+      const glm::vec4* p = global + static_cast<std::size_t>(iv + 1) * stride + static_cast<std::size_t>(iu + 1);
       const glm::vec4 c = (p[0] * (1.0f - au) + p[1] * au) * (1.0f - av) + (p[stride] * (1.0f - au) + p[stride + 1] * au) * av;
       out[x] = c + (1.0f - c.a) * background;
     }
   }
   const auto t4 = Clock::now();
+  stats.phases_ms.push_back({"image", ms_between(t_start, t0)});
   stats.phases_ms.push_back({"reorder", ms_between(t0, t1)});
   stats.phases_ms.push_back({"tables", ms_between(t1, t2)});
-  stats.phases_ms.push_back({"shear", ms_between(t2, t3)});
+  stats.phases_ms.push_back({"setup", ms_between(t2, t_setup)});
+  stats.phases_ms.push_back({"shear", ms_between(t_setup, t3)});
   stats.phases_ms.push_back({"warp", ms_between(t3, t4)});
   stats.voxels += visited;
   stats.samples += composited;
