@@ -5,6 +5,7 @@
 #include <cstdio>
 #include <cmath>
 #include <random>
+#include <map>
 #include <set>
 #include <tuple>
 
@@ -46,6 +47,23 @@ Frame shear_warp(const Scene& scene, const nlohmann::json& json = nlohmann::json
 Scene phantom(const char* name, int size, int image, nlohmann::json extra = nlohmann::json::object()) {
   if (!extra.contains("camera")) extra["camera"] = {{"azimuth", 30}, {"elevation", 20}};
   return test::phantom_scene(name, size, image, extra);
+}
+
+// A ball on [-1, 1]^3: s = max(0, 1 - |p|), so iso 0.5 is the sphere of radius 0.5 (inside: s >= iso).
+Scene ball(int size, int image, double azimuth = 25.0, double elevation = 15.0) {
+  Volume v(glm::ivec3(size), ScalarType::kFloat32, glm::dvec3(2.0 / (size - 1)), glm::dvec3(-1.0));
+  for (int k = 0; k < size; ++k)
+    for (int j = 0; j < size; ++j)
+      for (int i = 0; i < size; ++i) {
+        const glm::dvec3 p = v.origin() + glm::dvec3(i, j, k) * v.spacing();
+        v.set_value(v.index(i, j, k), std::max(0.0, 1.0 - glm::length(p)));
+      }
+  Scene s = test::scene_for(std::move(v), image, image);
+  s.window = ValueWindow{0.0, 1.0};
+  s.camera.azimuth_deg = azimuth;
+  s.camera.elevation_deg = elevation;
+  s.iso_value = 0.5f;
+  return s;
 }
 
 const nlohmann::json kSheppTf = {{"points", {{0, 0, 0, 0, 0}, {0.15, 0, 0, 0, 0}, {0.2, 0.9, 0.7, 0.5, 0.05},
@@ -104,11 +122,12 @@ TEST(Extraction, IsoSurfaceVoxelsAreExactlyTheBoundaryAndSeparateInsideFromOutsi
 // No holes under the shear: an opaque iso-surface seen obliquely covers its projected disc.
 TEST(ShearWarp, SixConnectedSurfaceShowsNoHolesAtObliqueViews) {
   for (const double azimuth : {0.0, 27.0, 45.0}) {
-    Scene scene = phantom("sphere", 64, 128, {{"mode", "iso"}, {"camera", {{"azimuth", azimuth}, {"elevation", 35}}}});
+    Scene scene = ball(64, 128, azimuth, 35.0);
+    scene.mode = Mode::kIso;
     const Frame run = shear_warp(scene);
-    // The sphere phantom's iso-0.5 surface has radius 0.5 on [-1, 1]^3; the view's half height is
-    // sqrt(3), so the disc's radius is 0.5 / sqrt(3) * 64 = 18.5 pixels. Inside 15 pixels of the
-    // centre (clear of the silhouette's voxel steps) every pixel must be opaque.
+    // The ball's iso-0.5 surface has radius 0.5 on [-1, 1]^3; the view's half height is sqrt(3),
+    // so the disc's radius is 0.5 / sqrt(3) * 64 = 18.5 pixels. Inside 15 pixels of the centre
+    // (clear of the silhouette's voxel steps) every pixel must be opaque.
     int holes = 0, inside = 0;
     for (int y = 0; y < 128; ++y)
       for (int x = 0; x < 128; ++x)
@@ -322,6 +341,185 @@ TEST(ShearWarp, ErrorAgainstTheReferenceIsBounded) {
     EXPECT_LT(e.rmse_lsb, c.rmse) << to_string(c.mode) << (c.shaded ? " shaded" : "");
     EXPECT_EQ(run.image.non_finite_count(), 0u);
   }
+}
+
+// The shading error a quantised gradient introduces: Phong of the code's direction against Phong
+// of the exact direction, over the sphere's surface normals, in LSB of a white surface.
+TEST(GradientCodes, ShadingErrorOfTwelveAndFourteenBitCodes) {
+  std::mt19937 rng(11);
+  std::normal_distribution<float> n(0.0f, 1.0f);
+  // An oblique view: aligned with an axis, the polar code's cells would never straddle the
+  // silhouette (n.v = 0), where two-sided lighting flips the normal.
+  const glm::vec3 l = glm::normalize(glm::vec3(0.3f, 0.5f, 1.0f)), v = glm::normalize(glm::vec3(0.35f, -0.2f, 1.0f));
+  const glm::vec3 h = glm::normalize(l + v);
+  const auto phong = [&](glm::vec3 normal, float shininess) {
+    if (glm::dot(normal, v) < 0.0f) normal = -normal;
+    const float d = std::max(0.0f, glm::dot(normal, l));
+    const float s = d > 0.0f ? std::pow(std::max(0.0f, glm::dot(normal, h)), shininess) : 0.0f;
+    return std::min(1.0f, 0.25f + 0.75f * d + 0.25f * s);
+  };
+  for (const float shininess : {8.0f, 32.0f}) {
+    for (const int bits : {12, 14}) {
+      const voxellist::GradientCodec codec(bits);
+      // Everywhere, and away from the silhouette band |n.v| < 0.1, where a code on the other side
+      // of n.v = 0 than its gradient is flipped the other way by two-sided lighting.
+      double worst = 0.0, sum2 = 0.0, worst_lit = 0.0, sum2_lit = 0.0;
+      int lit = 0;
+      const int count = 100000;
+      for (int i = 0; i < count; ++i) {
+        const glm::vec3 g = glm::normalize(glm::vec3(n(rng), n(rng), n(rng)));
+        const double e = 255.0 * std::abs(phong(codec.direction(codec.encode(g)), shininess) - phong(g, shininess));
+        worst = std::max(worst, e);
+        sum2 += e * e;
+        if (std::abs(glm::dot(g, v)) >= 0.1f) {
+          worst_lit = std::max(worst_lit, e);
+          sum2_lit += e * e;
+          ++lit;
+        }
+      }
+      const double rms = std::sqrt(sum2 / count), rms_lit = std::sqrt(sum2_lit / lit);
+      std::printf("shininess %.0f, %d bits: shading error rms %.2f / worst %.1f LSB; away from the silhouette rms %.2f / worst %.1f\n",
+                  shininess, bits, rms, worst, rms_lit, worst_lit);
+      // Measured (seeded; docs/shearwarp.md's table), rms / away from the silhouette rms / worst:
+      // shininess 8: 12 bits 8.41 / 3.10 / 12.1, 14 bits 4.79 / 1.19 / 4.3; shininess 32: 12 bits
+      // 7.93 / 2.86 / 11.8, 14 bits 4.98 / 1.10 / 4.6 LSB. The worst overall, 115-117 LSB, is the
+      // silhouette flip and not gated. Gates: the measured values plus 10%.
+      const std::map<std::pair<int, int>, std::array<double, 3>> gate = {
+          {{8, 12}, {9.3, 3.4, 13.3}}, {{8, 14}, {5.3, 1.31, 4.7}}, {{32, 12}, {8.8, 3.15, 13.0}}, {{32, 14}, {5.5, 1.21, 5.1}}};
+      const std::array<double, 3> limit = gate.at({static_cast<int>(shininess), bits});
+      EXPECT_LT(rms, limit[0]) << bits << " bits, shininess " << shininess;
+      EXPECT_LT(rms_lit, limit[1]) << bits << " bits, shininess " << shininess;
+      EXPECT_LT(worst_lit, limit[2]) << bits << " bits, shininess " << shininess;
+    }
+  }
+}
+
+// Iso-surface voxels hidden per direction cluster are skipped without changing the image.
+TEST(ShearWarp, DirectionClusterCullingDoesNotChangeTheIsoImage) {
+  for (const double azimuth : {0.0, 30.0, 135.0, 230.0}) {
+    for (const double elevation : {-40.0, 20.0, 70.0}) {
+      const Scene scene = phantom("shepp-logan", 48, 64, {{"mode", "iso"}, {"iso", {{"value", 0.15}}},
+                                                          {"camera", {{"azimuth", azimuth}, {"elevation", elevation}}}});
+      const Frame culled = shear_warp(scene);
+      const Frame all = shear_warp(scene, {{"optimize", false}});
+      EXPECT_TRUE(test::bit_identical(culled.image, all.image)) << azimuth << " " << elevation;
+      EXPECT_LT(culled.stats.voxels, all.stats.voxels) << azimuth << " " << elevation;
+    }
+  }
+}
+
+// Several views from one extraction: the RenderLists are shared, only the tables change.
+TEST(ShearWarp, SeveralViewsShareOneExtraction) {
+  Scene scene = phantom("shepp-logan", 48, 64, {{"transfer_function", kSheppTf}});
+  ShearWarpRenderer r(options_from({}));
+  r.prepare(scene);
+  for (const double azimuth : {0.0, 60.0, 120.0, 200.0}) {
+    scene.camera.azimuth_deg = azimuth;
+    FrameStats stats;
+    const Image shared = r.render(scene.view(), stats);
+    EXPECT_TRUE(test::bit_identical(shared, shear_warp(scene).image)) << azimuth;
+  }
+  EXPECT_EQ(r.counters().extractions, 1);
+}
+
+// Per-object compositing: a surface object shows its front-most voxel only, so a semi-transparent
+// shell has exactly its opacity where it covers the image, while DVR of the same voxels stacks the
+// shell's thickness; MIP of MIP and DVR between objects differ.
+TEST(ShearWarp, PerObjectCompositingModes) {
+  const Scene scene = ball(48, 64);
+  const nlohmann::json shell = {{"extract", "iso"}, {"iso", 0.5}, {"lut", "phong"}, {"opacity", 0.4}};
+  nlohmann::json surface = shell, dvr = shell;
+  surface["composite"] = "surface";
+  dvr["composite"] = "dvr";
+  const Frame s = shear_warp(scene, {{"objects", {surface}}});
+  const Frame d = shear_warp(scene, {{"objects", {dvr}}});
+  // The centre ray meets the front and the back of the shell; with no other object between them
+  // they are one segment, so the surface object shows its front-most voxel alone (exactly 0.4,
+  // the shell's opacity), while DVR blends every voxel of both layers.
+  const float a_surface = s.image.at(32, 32).a, a_dvr = d.image.at(32, 32).a;
+  EXPECT_NEAR(a_surface, 0.4f, 1e-5f);
+  EXPECT_GT(a_dvr, 0.6f);  // front and back layers, each a voxel or more thick
+}
+
+TEST(ShearWarp, TwoLevelRenderingOfLabelledObjects) {
+  Scene scene = phantom("shepp-logan", 64, 96, {{"transfer_function", kSheppTf}, {"shading", {{"model", "phong"}}}});
+  const nlohmann::json skull = {{"labels", {1, 2}}, {"extract", "iso"}, {"iso", 0.1}, {"composite", "surface"},
+                                {"lut", "contour"}, {"opacity", 0.5}, {"color", {0.9, 0.9, 0.8}}, {"contour_color", {0.1, 0.2, 0.9}}};
+  const nlohmann::json inner = {{"labels", {3, 4, 5, 6, 7, 8, 9, 10}}, {"composite", "mip"},
+                                {"transfer_function", {{"points", {{0, 0, 0, 0, 0}, {0.1, 1, 0.3, 0.1, 0.6}, {1, 1, 1, 0, 1}}}}}};
+  const Frame dvr = shear_warp(scene, {{"objects", {skull, inner}}, {"global", "dvr"}});
+  const Frame mip = shear_warp(scene, {{"objects", {skull, inner}}, {"global", "mip"}});
+  EXPECT_EQ(dvr.image.non_finite_count(), 0u);
+  EXPECT_GT(rmse_lsb(dvr.image, mip.image), 1.0);
+  // Each object alone covers less than both together under global DVR.
+  const Frame skull_only = shear_warp(scene, {{"objects", {skull}}});
+  double both = 0.0, alone = 0.0;
+  for (std::size_t i = 0; i < dvr.image.pixels().size(); ++i) {
+    both += dvr.image.pixels()[i].a;
+    alone += skull_only.image.pixels()[i].a;
+  }
+  EXPECT_GT(both, alone * 1.05);
+}
+
+// The LUT modes: bright outlines light the silhouette and leave the facing centre dark; the
+// gradient-opacity mode makes the flat interior of a constant ball transparent.
+TEST(ShearWarp, OutlineAndGradientOpacityModes) {
+  const Scene scene = ball(64, 128, 0.0, 0.0);
+  const Frame outline = shear_warp(scene, {{"objects", {{{"extract", "iso"}, {"iso", 0.5}, {"lut", "outline"}, {"composite", "dvr"},
+                                                         {"outline_opacity", true}, {"color", {1, 1, 1}}}}}});
+  // Disc radius 0.5 / sqrt(3) * 64 = 18.5 px around (64, 64): the centre faces the viewer.
+  const glm::vec4 centre = outline.image.at(64, 64);
+  float rim = 0.0f;
+  for (int x = 64 + 14; x < 64 + 20; ++x) rim = std::max(rim, outline.image.at(x, 64).r);
+  EXPECT_LT(centre.r, 0.05f);
+  EXPECT_GT(rim, 0.3f);  // measured 0.47: the silhouette voxels, (1 - |n.v|)^4 squared by the opacity
+  // A plateau: s = 1 inside radius 0.5, falling to 0 at 0.6. Unweighted, the centre ray crosses
+  // about 35 voxels at opacity 0.05 (1 - 0.95^35 = 0.83); weighted by the gradient magnitude
+  // (zero on the plateau) only the two boundary shells, about 6 voxels, count (about 0.26).
+  Scene plateau = scene;
+  {
+    Volume v = *scene.volume;
+    for (int k = 0; k < 64; ++k)
+      for (int j = 0; j < 64; ++j)
+        for (int i = 0; i < 64; ++i) {
+          const double r = glm::length(v.origin() + glm::dvec3(i, j, k) * v.spacing());
+          v.set_value(v.index(i, j, k), std::clamp((0.6 - r) * 10.0, 0.0, 1.0));
+        }
+    plateau.volume = std::make_shared<Volume>(std::move(v));
+  }
+  const nlohmann::json ramp = {{"points", {{0, 1, 1, 1, 0}, {0.01, 1, 1, 1, 0.05}, {1, 1, 1, 1, 0.05}}}};
+  const Frame value = shear_warp(plateau, {{"objects", {{{"lut", "value"}, {"range", {0.01, 1}}, {"transfer_function", ramp}}}}});
+  const Frame weighted = shear_warp(plateau, {{"objects", {{{"lut", "gradient_opacity"}, {"range", {0.01, 1}}, {"transfer_function", ramp}}}}});
+  EXPECT_GT(value.image.at(64, 64).a, 0.75f);
+  EXPECT_LT(weighted.image.at(64, 64).a, 0.4f);
+}
+
+// Non-isotropic spacing is resampled during extraction: a sphere sampled at (1, 1, 2) renders
+// close to the same sphere sampled isotropically.
+TEST(Extraction, AnisotropicSpacingIsResampledOnTheFly) {
+  Volume iso(glm::ivec3(49), ScalarType::kFloat32, glm::dvec3(1.0));
+  Volume aniso(glm::ivec3(49, 49, 25), ScalarType::kFloat32, glm::dvec3(1.0, 1.0, 2.0));
+  for (Volume* v : {&iso, &aniso})
+    for (int k = 0; k < v->dims().z; ++k)
+      for (int j = 0; j < v->dims().y; ++j)
+        for (int i = 0; i < v->dims().x; ++i) {
+          const glm::dvec3 p = glm::dvec3(i, j, k) * v->spacing() - glm::dvec3(24.0);
+          v->set_value(v->index(i, j, k), std::max(0.0, 1.0 - glm::length(p) / 18.0));
+        }
+  const voxellist::Grid grid = voxellist::extraction_grid(aniso);
+  EXPECT_TRUE(grid.resampled);
+  EXPECT_EQ(grid.dims, glm::ivec3(49));
+  Scene a = test::scene_for(iso, 64, 64), b = test::scene_for(aniso, 64, 64);
+  for (Scene* s : {&a, &b}) {
+    s->window = ValueWindow{0.0, 1.0};
+    s->reference_length = 1.0;
+    s->camera.azimuth_deg = 30;
+    s->camera.elevation_deg = 20;
+  }
+  const Frame fa = shear_warp(a), fb = shear_warp(b);
+  // The resampled field is the trilinear interpolant of a cone-shaped function sampled twice as
+  // coarsely along z: close, not equal. Measured 0.9 LSB RMSE; gate 2.
+  EXPECT_LT(rmse_lsb(fa.image, fb.image), 2.0);
 }
 
 TEST(ShearWarp, BadOptionsAndScenesAreInputErrors) {
