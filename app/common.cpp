@@ -54,6 +54,7 @@ TimedRender render_timed(const Scene& scene, const std::string& method, const nl
   const auto t0 = clock::now();
   renderer->prepare(scene);
   out.prepare_ms = std::chrono::duration<double, std::milli>(clock::now() - t0).count();
+  out.prepare_stats = renderer->prepare_stats();
   const View view = scene.view();
   for (int i = 0; i < warmups + frames; ++i) {
     FrameStats stats;

@@ -25,6 +25,7 @@ struct TimedRender {
   Image image;
   FrameStats stats;          // of the last frame
   double prepare_ms = 0.0;
+  std::vector<std::pair<std::string, double>> prepare_stats;
   double median_ms = 0.0;    // over `frames` timed frames after the warm-ups
   std::vector<double> frame_ms;
 };

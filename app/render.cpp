@@ -43,11 +43,13 @@ void add_render_command(CLI::App& app) {
                          " non-finite pixels (a bug; nothing written)");
     if (!args->output.empty()) io::write_image(r.image, args->output);
     if (args->stats) {
-      nlohmann::json phases = nlohmann::json::object();
+      nlohmann::json phases = nlohmann::json::object(), prepared = nlohmann::json::object();
       for (const auto& [name, ms] : r.stats.phases_ms) phases[name] = ms;
+      for (const auto& [name, value] : r.prepare_stats) prepared[name] = value;
       const View v = scene.view();
       nlohmann::json j = {{"method", scene.method_name},
                           {"prepare_ms", r.prepare_ms},
+                          {"prepare", prepared},
                           {"frame_ms_median", r.median_ms},
                           {"frame_ms", r.frame_ms},
                           {"phases_ms", phases},

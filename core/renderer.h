@@ -32,6 +32,8 @@ class Renderer {
   virtual std::string_view name() const = 0;
   virtual void prepare(const Scene& scene) = 0;                   // preprocessing, timed apart
   virtual Image render(const View& view, FrameStats& stats) = 0;  // one frame for one view
+  // What prepare() built, by name (e.g. {"extracted voxels", 1.2e6}); empty for most methods.
+  virtual std::vector<std::pair<std::string, double>> prepare_stats() const { return {}; }
 };
 
 // A method's own options: the scene's "method" object less "name", plus the run's settings.

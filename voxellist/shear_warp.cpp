@@ -5,11 +5,13 @@
 #include <algorithm>
 #include <chrono>
 #include <cmath>
+#include <filesystem>
 #include <limits>
 
 #include <omp.h>
 
 #include "core/errors.h"
+#include "core/io/volume_io.h"
 #include "core/json_reader.h"
 
 namespace hvr::voxellist {
@@ -173,6 +175,15 @@ ShearWarpOptions parse_shear_warp_options(const MethodOptions& options) {
   o.early_termination = r.number("early_termination", o.early_termination, 0.5, 1.0);
   o.back_to_front = r.choice("order", "front_to_back", {"front_to_back", "back_to_front"}) == "back_to_front";
   o.optimize = r.boolean("optimize", o.optimize);
+  const nlohmann::json& series = r.raw("series");
+  if (!series.is_null()) {
+    if (!series.is_array()) r.fail("series", "must be an array of volume file names");
+    for (const auto& f : series) {
+      if (!f.is_string() || f.get<std::string>().empty()) r.fail("series", "must be an array of volume file names");
+      o.series.push_back(f.get<std::string>());
+    }
+  }
+  o.series_index = r.integer("series_index", 0, 0, static_cast<int>(o.series.size()));
   r.finish();
   o.threads = options.threads;
   return o;
@@ -265,6 +276,18 @@ struct ShearWarpRenderer::State {
   std::vector<std::vector<float>> contour;  // per object
   std::vector<std::array<BlockLut, 2>> luts;
   std::vector<OpacityCorrection> corrections;
+  // The series: volume 0 is the scene's; the lists of the volumes not shown wait in `cache`.
+  std::vector<ObjectSpec> specs;
+  std::vector<ObjectRule> rules;
+  std::vector<std::shared_ptr<const Volume>> volumes;
+  std::vector<std::filesystem::path> series_files;
+  struct Cached {
+    bool extracted = false;
+    Grid grid;
+    std::vector<ObjectState> objects;
+  };
+  std::vector<Cached> cache;
+  std::size_t active = 0;
   // Base-plane buffers.
   std::vector<glm::vec4> global, local;
   std::vector<std::int32_t> id, qmax;
@@ -334,22 +357,105 @@ void ShearWarpRenderer::prepare(const Scene& scene) {
     throw InputError(options_.objects.empty() ? scene.file + ": method.order: back_to_front is for single-buffer DVR scenes"
                                               : scene.file + ": method.order: back_to_front is for single-buffer DVR scenes "
                                                              "(every object dvr, global dvr)");
+  st.specs = specs;
+  st.rules = rules;
+  st.volumes.assign(1 + options_.series.size(), nullptr);
+  st.volumes[0] = scene.volume;
+  const std::filesystem::path base = std::filesystem::path(scene.file).parent_path();
+  for (const std::string& f : options_.series) {
+    std::filesystem::path p = f;
+    if (p.is_relative() && scene.file != "<built-in>") p = base / p;
+    st.series_files.push_back(p);
+  }
+  st.cache.assign(st.volumes.size(), {});
+  st.active = 0;
   if (st.empty) return;
-  Extraction ex = extract(volume, scene.labels.get(), scene.window, rules, st.codec, options_.threads, options_.keep);
+  extract_active();
+  if (options_.series_index > 0) select_volume(static_cast<std::size_t>(options_.series_index));
+}
+
+void ShearWarpRenderer::extract_active() {
+  State& st = *state_;
+  const Scene& scene = *st.scene;
+  const Volume& volume = *st.volumes[st.active];
+  if (scene.labels && scene.labels->dims() != volume.dims())
+    throw InputError(scene.file + ": method.series[" + std::to_string(st.active - 1) +
+                     "]: dimensions differ from the label volume's");
+  Extraction ex = extract(volume, scene.labels.get(), scene.window, st.rules, st.codec, options_.threads, options_.keep);
   st.grid = ex.grid;
   ++counters_.extractions;
   counters_.extraction_s = ex.seconds;
+  counters_.voxels_scanned = ex.scanned;
   counters_.voxels_extracted = 0;
-  for (std::size_t i = 0; i < specs.size(); ++i) {
+  const std::vector<ObjectState> previous = std::move(st.objects);
+  st.objects.clear();
+  for (std::size_t i = 0; i < st.specs.size(); ++i) {
     ObjectState os;
-    os.spec = specs[i];
-    if (!os.spec.has_color) os.spec.color = scene.iso_color;
-    os.tf = specs[i].has_transfer_function ? specs[i].transfer_function : scene.transfer_function;
+    if (i < previous.size()) {  // the settings of the volume shown before carry over
+      os.spec = previous[i].spec;
+      os.tf = previous[i].tf;
+    } else {
+      os.spec = st.specs[i];
+      if (!os.spec.has_color) os.spec.color = scene.iso_color;
+      os.tf = st.specs[i].has_transfer_function ? st.specs[i].transfer_function : scene.transfer_function;
+    }
     os.max_magnitude = ex.objects[i].max_magnitude;
     os.copies = std::move(ex.objects[i].copies);
     counters_.voxels_extracted += ex.objects[i].voxels;
     st.objects.push_back(std::move(os));
   }
+  ++st.generation;
+}
+
+std::size_t ShearWarpRenderer::volume_count() const { return state_->volumes.size(); }
+
+void ShearWarpRenderer::select_volume(std::size_t index) {
+  State& st = *state_;
+  if (index >= st.volumes.size())
+    throw InputError("shearwarp: volume " + std::to_string(index) + " of a series of " + std::to_string(st.volumes.size()));
+  if (index == st.active || st.empty) return;
+  State::Cached& out = st.cache[st.active];
+  out.extracted = true;
+  out.grid = st.grid;
+  out.objects = std::move(st.objects);
+  const std::vector<ObjectState>& settings = out.objects;
+  st.active = index;
+  State::Cached& in = st.cache[index];
+  if (in.extracted) {
+    st.grid = in.grid;
+    st.objects = std::move(in.objects);
+    in.extracted = false;
+    for (std::size_t i = 0; i < st.objects.size(); ++i) {
+      st.objects[i].spec = settings[i].spec;
+      st.objects[i].tf = settings[i].tf;
+    }
+    ++st.generation;
+    return;
+  }
+  if (!st.volumes[index]) {
+    auto v = std::make_shared<Volume>(io::read_volume(st.series_files[index - 1]));
+    if (glm::any(glm::lessThan(v->dims(), glm::ivec3(2))))
+      throw InputError(st.series_files[index - 1].string() + ": needs at least 2 voxels per axis for shearwarp");
+    st.volumes[index] = std::move(v);
+  }
+  // The settings to carry over (no lists); extract_active fills in the lists.
+  st.objects.clear();
+  for (const ObjectState& o : settings) {
+    ObjectState carry;
+    carry.spec = o.spec;
+    carry.tf = o.tf;
+    st.objects.push_back(std::move(carry));
+  }
+  extract_active();
+}
+
+std::vector<std::pair<std::string, double>> ShearWarpRenderer::prepare_stats() const {
+  std::vector<std::pair<std::string, double>> out = {{"extraction_s", counters_.extraction_s},
+                                                     {"scanned_voxels", static_cast<double>(counters_.voxels_scanned)},
+                                                     {"extracted_voxels", static_cast<double>(counters_.voxels_extracted)}};
+  for (const ObjectState& o : state_->objects)
+    out.push_back({"voxels:" + o.spec.name, static_cast<double>(o.copies[2].size())});
+  return out;
 }
 
 void ShearWarpRenderer::set_clip_planes(std::vector<ClipPlane> planes) {

@@ -72,6 +72,10 @@ struct ShearWarpOptions {
   bool optimize = true;             // move non-contributing voxels behind `last` (001 §3.5)
   int threads = 0;
   KeepVoxel keep;                   // programmatic only: drop voxels at extraction (tests)
+  // A time series sharing the scene (001 §3.2's SwitchNode): volume 0 is the scene's, volume k
+  // the file series[k - 1] (relative to the scene file), each extracted when first selected.
+  std::vector<std::string> series;
+  int series_index = 0;
 };
 
 ShearWarpOptions parse_shear_warp_options(const MethodOptions& options);
@@ -79,7 +83,7 @@ ShearWarpOptions parse_shear_warp_options(const MethodOptions& options);
 struct ShearWarpCounters {
   int extractions = 0;   // prepare() scans
   int reorders = 0;      // entry reorder passes (clipping, optimiser)
-  std::uint64_t voxels_extracted = 0;
+  std::uint64_t voxels_extracted = 0, voxels_scanned = 0;
   double extraction_s = 0.0;
   double tables_ms = 0.0;  // the last frame's LUT and shading-table build
 };
@@ -92,17 +96,24 @@ class ShearWarpRenderer final : public Renderer {
   // Extraction: every object's voxels by its criterion, three axis copies each.
   void prepare(const Scene& scene) override;
   Image render(const View& view, FrameStats& stats) override;
+  // Extraction seconds, scanned grid voxels and extracted voxels (per object and in all).
+  std::vector<std::pair<std::string, double>> prepare_stats() const override;
 
   // Interaction without re-extraction (applied lazily before the next frame):
   void set_clip_planes(std::vector<ClipPlane> planes);               // a reorder of each entry
   void set_appearance(std::size_t object, const Appearance& normal, const Appearance& clipped);
   void set_transfer_function(std::size_t object, const TransferFunction& tf);
+  // The SwitchNode: render volume `index` of the series (0: the scene's) from now on. Its lists
+  // are extracted on first selection and kept; the objects' settings carry over.
+  void select_volume(std::size_t index);
+  std::size_t volume_count() const;
   const ShearWarpCounters& counters() const { return counters_; }
   std::size_t object_count() const;
   // The blocks of one object's copy, for tests.
   const RenderList& render_list(std::size_t object, int axis) const;
 
  private:
+  void extract_active();
   struct State;
   std::unique_ptr<State> state_;
   ShearWarpOptions options_;

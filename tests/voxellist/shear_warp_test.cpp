@@ -3,6 +3,7 @@
 // thread-count independence, the LUT modes, and the error against the reference ray caster.
 #include <algorithm>
 #include <cstdio>
+#include <filesystem>
 #include <cmath>
 #include <random>
 #include <map>
@@ -12,6 +13,7 @@
 #include <gtest/gtest.h>
 
 #include "core/errors.h"
+#include "core/io/volume_io.h"
 #include "core/metrics.h"
 #include "tests/support/scenes.h"
 #include "voxellist/extract.h"
@@ -520,6 +522,38 @@ TEST(Extraction, AnisotropicSpacingIsResampledOnTheFly) {
   // The resampled field is the trilinear interpolant of a cone-shaped function sampled twice as
   // coarsely along z: close, not equal. Measured 0.9 LSB RMSE; gate 2.
   EXPECT_LT(rmse_lsb(fa.image, fb.image), 2.0);
+}
+
+// The SwitchNode: a series of volumes sharing one scene, each extracted once, settings carried over.
+TEST(ShearWarp, TimeSeriesSwitchExtractsEachVolumeOnce) {
+  std::filesystem::create_directories(HVR_TEST_TMP "/voxellist");
+  const Scene first = phantom("shepp-logan", 40, 48, {{"transfer_function", kSheppTf}});
+  const Scene second = phantom("marschner-lobb", 40, 48, {{"transfer_function", kSheppTf}});
+  const std::string file = HVR_TEST_TMP "/voxellist/series_1.nrrd";
+  io::write_volume(*second.volume, file);
+  Scene scene = first;
+  scene.window = ValueWindow{0.0, 1.0};
+  Scene other = second;
+  other.window = scene.window;
+  ShearWarpRenderer r(options_from({{"series", {file}}}));
+  r.prepare(scene);
+  ASSERT_EQ(r.volume_count(), 2u);
+  FrameStats stats;
+  const Image a = r.render(scene.view(), stats);
+  r.select_volume(1);
+  const Image b = r.render(scene.view(), stats);
+  r.select_volume(0);
+  const Image a2 = r.render(scene.view(), stats);
+  r.select_volume(1);
+  const Image b2 = r.render(scene.view(), stats);
+  EXPECT_EQ(r.counters().extractions, 2);
+  EXPECT_TRUE(test::bit_identical(a, a2));
+  EXPECT_TRUE(test::bit_identical(b, b2));
+  EXPECT_TRUE(test::bit_identical(b, shear_warp(other).image));  // the second volume's own image
+  EXPECT_GT(rmse_lsb(a, b), 1.0);
+  EXPECT_THROW(r.select_volume(2), InputError);
+  ShearWarpRenderer missing(options_from({{"series", {HVR_TEST_TMP "/voxellist/none.nrrd"}}, {"series_index", 1}}));
+  EXPECT_THROW(missing.prepare(scene), InputError);
 }
 
 TEST(ShearWarp, BadOptionsAndScenesAreInputErrors) {
