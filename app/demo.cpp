@@ -93,6 +93,8 @@ void add_demo_command(CLI::App& app) {
         {"sweep step 0.25", "sweep", {{"step", 0.25}}},
         {"sweep step 0.25 cpu resampling", "sweep", {{"step", 0.25}, {"resampling", "cpu"}}},
         {"sweep step 0.25 buffer normals", "sweep", {{"step", 0.25}, {"normals", "buffer"}}},
+        {"shearwarp", "shearwarp", nlohmann::json::object()},
+        {"shearwarp 14-bit gradients", "shearwarp", {{"gradient_bits", 14}}},
     };
     std::string skipped;  // methods this machine cannot run (no GL context), said in the README
     std::vector<Image> sheet_images;
@@ -115,6 +117,7 @@ void add_demo_command(CLI::App& app) {
         if (s.method.starts_with("slice") && c.mode == "iso") continue;  // iso-surfaces are gl-iso's
         if ((s.method == "hybrid" || s.method == "sweep") && c.mode == "mip") continue;  // dvr and iso only
         if (s.options.contains("normals") && c.mode != "iso") continue;                 // normals are iso's
+        if (s.options.contains("gradient_bits") && c.mode != "iso") continue;           // shading's
         std::cerr << "demo " << c.file << ": " << s.label << " ...\n";
         TimedRender r;
         try {
