@@ -292,8 +292,11 @@ struct ShearWarpRenderer::State {
   std::vector<glm::vec4> global, local;
   std::vector<std::int32_t> id, qmax;
   std::vector<std::uint8_t> hit;
-  std::vector<std::uint8_t> saturated;  // single-buffer DVR: the pixel reached the early-termination opacity
-  // The region of global/saturated the last frame wrote (padded coordinates), so that only it is
+  // Single-buffer DVR: per base-plane pixel, the next pixel of its row that is not saturated (has
+  // not reached the early-termination opacity), itself when it is not: a union-find over each row,
+  // so a run of voxels over saturated pixels is skipped with one search, not voxel by voxel.
+  std::vector<std::uint32_t> next_open;
+  // The region of global/next_open the last frame wrote (padded coordinates), so that only it is
   // cleared; everything else is still zero. Reset when the base plane's shape changes.
   std::size_t buffer_stride = 0, buffer_pixels = 0;
   int dirty_r0 = 0, dirty_r1 = -1, dirty_c0 = 0, dirty_c1 = -1;
@@ -775,7 +778,8 @@ Image ShearWarpRenderer::render(const View& view, FrameStats& stats) {
   const bool single_mip = !st.two_level && st.objects.front().spec.composite == Composite::kMip;
   if (st.buffer_stride != stride || st.buffer_pixels != pixels) {
     st.global.assign(pixels, glm::vec4(0.0f));
-    st.saturated.assign(pixels, 0);
+    st.next_open.resize(pixels);
+    for (std::size_t p = 0; p < pixels; ++p) st.next_open[p] = static_cast<std::uint32_t>(p);
     st.buffer_stride = stride;
     st.buffer_pixels = pixels;
   } else {
@@ -785,7 +789,7 @@ Image ShearWarpRenderer::render(const View& view, FrameStats& stats) {
     for (int r = st.dirty_r0; r <= st.dirty_r1; ++r) {
       const std::size_t at = static_cast<std::size_t>(r) * stride + static_cast<std::size_t>(c0);
       std::fill_n(st.global.begin() + static_cast<std::ptrdiff_t>(at), n, glm::vec4(0.0f));
-      std::fill_n(st.saturated.begin() + static_cast<std::ptrdiff_t>(at), n, std::uint8_t{0});
+      for (int c = 0; c < n; ++c) st.next_open[at + static_cast<std::size_t>(c)] = static_cast<std::uint32_t>(at + static_cast<std::size_t>(c));
     }
   }
   // This frame writes inside the voxels' box (padded: +1).
@@ -868,16 +872,39 @@ Image ShearWarpRenderer::render(const View& view, FrameStats& stats) {
                 ++n;
               }
             } else {
-              // The saturation bytes (a fifth of the colour buffer's cache footprint) decide the skip.
-              std::uint8_t* saturated = st.saturated.data();
-              for (const std::uint32_t* w = lo; w != hi; ++w) {
-                const std::size_t p = at(*w);
-                if (saturated[p]) continue;
+              // Skip runs of voxels over saturated pixels: the block is sorted by (v, u), so the
+              // first voxel at or after the row's next open pixel is one binary search away. The
+              // padding column ends every row and is never saturated.
+              std::uint32_t* next = st.next_open.data();
+              const auto open = [next](std::uint32_t q) {
+                while (next[q] != q) {
+                  next[q] = next[next[q]];  // path halving
+                  q = next[q];
+                }
+                return q;
+              };
+              const std::uint32_t* w = lo;
+              while (w != hi) {
+                const std::uint32_t p = static_cast<std::uint32_t>(at(*w));
+                const std::uint32_t q = open(p);
+                if (q != p) {
+                  const unsigned v = Packed::v(*w);
+                  const std::size_t row = origin + static_cast<std::size_t>(v) * stride;  // u = 0 of this row
+                  const std::uint32_t key = (v << 8) + static_cast<std::uint32_t>(std::min<std::size_t>(q - row, kTile));
+                  // Galloping search: most skips are short (a thin surface), some cross a whole row.
+                  const auto before = [key](std::uint32_t x) { return Packed::position(x) < key; };
+                  const std::uint32_t* from = w + 1;
+                  std::ptrdiff_t step = 1;
+                  while (from + step < hi && before(from[step])) from += step, step *= 2;
+                  w = std::partition_point(from, std::min(from + step, hi), before);
+                  continue;
+                }
                 glm::vec4& G = st.global[p];
                 const glm::vec4 c = voxel_color<M>(L, *w, values[w - lo]);
                 G += (1.0f - G.a) * c;
-                if (G.a >= et) saturated[p] = 1;
+                if (G.a >= et) next[p] = p + 1;
                 ++n;
+                ++w;
               }
             }
           } else if (single_mip) {
