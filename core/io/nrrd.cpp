@@ -173,10 +173,11 @@ glm::dvec3 parse_origin(const fs::path& path, std::string_view value) {
   return *vectors[0];
 }
 
-std::int64_t parse_skip(const fs::path& path, std::string_view field, std::string_view value) {
+std::int64_t parse_skip(const fs::path& path, std::string_view field, std::string_view value, std::int64_t lowest) {
   std::int64_t skip = 0;
   if (!parse_int(trim(value), skip)) fail(path, field, ": ", quoted(value), " is not an integer");
-  if (skip != 0) fail(path, field, " ", skip, " is not supported (only 0)");
+  if (lowest == 0 ? skip != 0 : skip < lowest || skip > (std::int64_t{1} << 40))
+    fail(path, field, " ", skip, lowest == 0 ? " is not supported (only 0)" : " is not supported (-1 or 0 .. 2^40)");
   return skip;
 }
 
@@ -274,8 +275,11 @@ Volume read_nrrd(const fs::path& path) {
     if (e != "little" && e != "big") fail(path, "endian ", quoted(*endian), " is neither little nor big");
     layout.endian = e == "little" ? Endian::kLittle : Endian::kBig;
   }
-  if (const std::string* value = field("byte skip")) parse_skip(path, "byte skip", *value);
-  if (const std::string* value = field("line skip")) parse_skip(path, "line skip", *value);
+  // byte skip: bytes before the voxels in the (decoded) data; -1 (raw only): the voxels end the file.
+  std::int64_t byte_skip = 0;
+  if (const std::string* value = field("byte skip")) byte_skip = parse_skip(path, "byte skip", *value, -1);
+  if (byte_skip == -1 && layout.gzip) fail(path, "byte skip -1 (the voxels end the file) needs raw encoding");
+  if (const std::string* value = field("line skip")) parse_skip(path, "line skip", *value, 0);
 
   if (const std::string* value = field("data file")) {
     const auto tokens = split_whitespace(*value);
@@ -291,6 +295,20 @@ Volume read_nrrd(const fs::path& path) {
     }
     layout.file = path;
     layout.offset = data_offset;
+  }
+  if (byte_skip > 0) {
+    if (layout.gzip) layout.decoded_offset = static_cast<std::uint64_t>(byte_skip);
+    else layout.offset += static_cast<std::uint64_t>(byte_skip);
+  } else if (byte_skip == -1) {
+    std::error_code ec;
+    const std::uint64_t size = fs::file_size(layout.file, ec);
+    if (ec) fail(layout.file, "cannot read its size: ", ec.message());
+    const std::uint64_t bytes = static_cast<std::uint64_t>(header.dims[0]) * static_cast<std::uint64_t>(header.dims[1]) *
+                                static_cast<std::uint64_t>(header.dims[2]) * bytes_per_element(header.type);
+    if (size < layout.offset + bytes)
+      fail(layout.file, "holds ", size - std::min(size, layout.offset), " bytes of data, fewer than the ", bytes,
+           " the header describes");
+    layout.offset = size - bytes;
   }
   return read_voxels(path, header, layout);
 }

@@ -579,12 +579,38 @@ TEST(VolumeIo, RejectsNrrdEncodings) {
   }
 }
 
+TEST(VolumeIo, NrrdByteSkip) {
+  const fs::path dir = test_dir();
+  const std::string voxels = "\x01\x02\x03\x04\x05\x06\x07\x08";
+  const auto expect_voxels = [&](const fs::path& path) {
+    const Volume v = io::read_volume(path);
+    ASSERT_EQ(v.dims(), glm::ivec3(2));
+    for (int i = 0; i < 8; ++i) EXPECT_EQ(v.value(static_cast<std::size_t>(i)), i + 1) << path;
+  };
+  // Attached: 4 bytes skipped after the header; -1: the voxels are the file's last 8 bytes.
+  write_file(dir / "skip4.nrrd", nrrd_text(kGoodFields + "byte skip: 4\n") + "abcd" + voxels);
+  expect_voxels(dir / "skip4.nrrd");
+  write_file(dir / "end.nrrd", nrrd_text(kGoodFields + "byte skip: -1\n") + "a header of another format" + voxels);
+  expect_voxels(dir / "end.nrrd");
+  // Detached: a foreign file with a 62-byte header (VolPack's .den, for one).
+  write_file(dir / "foreign.den", std::string(62, 'h') + voxels);
+  write_file(dir / "foreign.nhdr", "NRRD0004\n" + kGoodFields + "byte skip: 62\ndata file: foreign.den\n");
+  expect_voxels(dir / "foreign.nhdr");
+  // gzip: the skip is in the decoded stream.
+  write_file(dir / "skipgz.nrrd", nrrd_text(with_field(kGoodFields, "encoding", "encoding: gzip") + "byte skip: 3\n") +
+                                      gzip("xyz" + voxels));
+  expect_voxels(dir / "skipgz.nrrd");
+}
+
 TEST(VolumeIo, RejectsNrrdSkips) {
   const fs::path dir = test_dir();
-  expect_nrrd_rejected(dir, "byte.nrrd", kGoodFields + "byte skip: 4\n", std::string(12, '\0'),
-                       "byte skip 4 is not supported");
-  expect_nrrd_rejected(dir, "end.nrrd", kGoodFields + "byte skip: -1\n", std::string(8, '\0'),
-                       "byte skip -1 is not supported");
+  expect_nrrd_rejected(dir, "short.nrrd", kGoodFields + "byte skip: 4\n", std::string(8, '\0'), "short.nrrd");
+  expect_nrrd_rejected(dir, "minus2.nrrd", kGoodFields + "byte skip: -2\n", std::string(8, '\0'),
+                       "byte skip -2 is not supported");
+  expect_nrrd_rejected(dir, "endshort.nrrd", kGoodFields + "byte skip: -1\n", std::string(7, '\0'),
+                       "fewer than the 8 the header describes");
+  expect_nrrd_rejected(dir, "endgz.nrrd", with_field(kGoodFields, "encoding", "encoding: gzip") + "byte skip: -1\n",
+                       gzip(std::string(8, '\0')), "byte skip -1 (the voxels end the file) needs raw encoding");
   expect_nrrd_rejected(dir, "line.nrrd", kGoodFields + "line skip: 1\n", std::string(8, '\0'),
                        "line skip 1 is not supported");
 }
