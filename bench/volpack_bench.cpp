@@ -2,7 +2,12 @@
 // shear-warp library, the classic peer) and by shearwarp, side by side in one run: preprocessing
 // seconds, median frame milliseconds, and each image's error against the reference ray caster.
 //
-//   ./build/bench/hvr_volpack_bench [--size N] [--image N] [--frames N] [--volume FILE] [--markdown]
+//   ./build/bench/hvr_volpack_bench [--size N] [--image N] [--frames N] [--volume FILE]
+//                                   [--threshold T] [--iso V]
+//
+// --threshold is the normalised value where the transfer functions start (default 0.15, Shepp-Logan's
+// soft tissue), --iso the iso-value (default 0.5, its skull); for bench/data/brainsmall.nhdr (VolPack's
+// own MRI example) 0.3 and 0.35.
 //
 // Scenes: an opaque shaded iso-surface, a mostly opaque shaded DVR and a semi-transparent DVR of
 // the Shepp-Logan phantom (or of --volume, normalised by its range). docs/shearwarp.md records the
@@ -12,6 +17,7 @@
 #include <cmath>
 #include <cstdio>
 #include <cstring>
+#include <filesystem>
 #include <string>
 #include <vector>
 
@@ -121,6 +127,7 @@ Timed run_volpack(const Scene& scene, int frames, float max_ray_opacity) {
 
 int main(int argc, char** argv) {
   int size = 256, image = 512, frames = 10;
+  double threshold = 0.15, iso = 0.5;
   std::string volume_file;
   for (int i = 1; i < argc; ++i) {
     const std::string a = argv[i];
@@ -135,19 +142,22 @@ int main(int argc, char** argv) {
     else if (a == "--image") image = std::stoi(next());
     else if (a == "--frames") frames = std::stoi(next());
     else if (a == "--volume") volume_file = next();
+    else if (a == "--threshold") threshold = std::stod(next());
+    else if (a == "--iso") iso = std::stod(next());
     else {
-      std::fprintf(stderr, "usage: hvr_volpack_bench [--size N] [--image N] [--frames N] [--volume FILE]\n");
+      std::fprintf(stderr, "usage: hvr_volpack_bench [--size N] [--image N] [--frames N] [--volume FILE] [--threshold T] [--iso V]\n");
       return 2;
     }
   }
   raycast::register_methods();
   voxellist::register_methods();
-  const nlohmann::json opaque_tf = {{"points", {{0, 0, 0, 0, 0}, {0.15, 0, 0, 0, 0}, {0.2, 0.9, 0.7, 0.5, 0.8},
-                                                {0.5, 0.9, 0.8, 0.6, 0.9}, {1, 1, 1, 1, 1}}}};
-  const nlohmann::json glass_tf = {{"points", {{0, 0, 0, 0, 0}, {0.15, 0, 0, 0, 0}, {0.2, 0.9, 0.7, 0.5, 0.05},
-                                               {0.5, 0.9, 0.8, 0.6, 0.3}, {1, 1, 1, 1, 0.9}}}};
+  const double t = threshold, mid = std::min(0.95, std::max(t + 0.1, 0.5));
+  const nlohmann::json opaque_tf = {{"points", {{0, 0, 0, 0, 0}, {t, 0, 0, 0, 0}, {t + 0.05, 0.9, 0.7, 0.5, 0.8},
+                                                {mid, 0.9, 0.8, 0.6, 0.9}, {1, 1, 1, 1, 1}}}};
+  const nlohmann::json glass_tf = {{"points", {{0, 0, 0, 0, 0}, {t, 0, 0, 0, 0}, {t + 0.05, 0.9, 0.7, 0.5, 0.05},
+                                               {mid, 0.9, 0.8, 0.6, 0.3}, {1, 1, 1, 1, 0.9}}}};
   const std::vector<Case> cases = {
-      {"iso-surface (shaded, opaque)", {{"mode", "iso"}, {"iso", {{"value", 0.5}}}, {"shading", {{"model", "phong"}}}}, {}},
+      {"iso-surface (shaded, opaque)", {{"mode", "iso"}, {"iso", {{"value", iso}}}, {"shading", {{"model", "phong"}}}}, {}},
       {"DVR shaded, mostly opaque", {{"transfer_function", opaque_tf}, {"shading", {{"model", "phong"}}}}, {}},
       {"DVR unshaded, semi-transparent", {{"transfer_function", glass_tf}}, {}},
   };
@@ -159,16 +169,16 @@ int main(int argc, char** argv) {
       if (volume_file.empty()) {
         doc["volume"] = {{"phantom", "shepp-logan"}, {"size", size}};
       } else {
-        doc["volume"] = {{"file", volume_file}};
+        doc["volume"] = {{"file", std::filesystem::absolute(volume_file).string()}};
       }
       doc["image"] = {{"width", image}, {"height", image}};
       doc["camera"] = {{"azimuth", 30}, {"elevation", 20}};
       for (auto it = c.scene.begin(); it != c.scene.end(); ++it) doc[it.key()] = it.value();
       const Scene scene = parse_scene(doc, "<bench>", ".");
       const Image reference = run_hvr(scene, "raycast", {{"step", 0.25}}, 0, 1).image;
-      const auto row = [&](const char* who, const Timed& t) {
-        const auto e = compare_images(t.image, reference);
-        std::printf("| %s | %s | %.3f | %.2f | %.2f | %.1f | %.4f |\n", c.name, who, t.prepare_s, t.frame_ms, e.rmse_lsb,
+      const auto row = [&](const char* who, const Timed& timed) {
+        const auto e = compare_images(timed.image, reference);
+        std::printf("| %s | %s | %.3f | %.2f | %.2f | %.1f | %.4f |\n", c.name, who, timed.prepare_s, timed.frame_ms, e.rmse_lsb,
                     e.max_abs_lsb, e.ssim);
         std::fflush(stdout);
       };
