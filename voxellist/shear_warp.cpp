@@ -367,7 +367,7 @@ void ShearWarpRenderer::prepare(const Scene& scene) {
   const std::filesystem::path base = std::filesystem::path(scene.file).parent_path();
   for (const std::string& f : options_.series) {
     std::filesystem::path p = f;
-    if (p.is_relative() && scene.file != "<built-in>") p = base / p;
+    if (p.is_relative() && !scene.file.starts_with("<")) p = base / p;  // "<built-in scene>": the working folder
     st.series_files.push_back(p);
   }
   st.cache.assign(st.volumes.size(), {});

@@ -196,6 +196,39 @@ TEST(Cli, InterruptedRunLeavesNoPartialImage) {
 }
 
 // The new methods' refusals and a scene number beyond double: one line naming what is wrong, exit 2.
+// shearwarp on the labelled Shepp-Logan phantom: two objects with their own compositing and LUT
+// modes, two-level rendering, a clip plane whose voxels keep their own opacity and LUT; compare
+// includes it, and --stats reports the extraction.
+TEST(Cli, ShearWarpObjectsClippingAndCompare) {
+  const auto dir = tmp_dir("shearwarp");
+  const auto scene = dir / "objects.json";
+  std::ofstream(scene) << R"({
+    "volume": {"phantom": "shepp-logan", "size": 48},
+    "image": {"width": 64, "height": 64},
+    "shading": {},
+    "method": {"name": "shearwarp", "global": "dvr",
+      "objects": [
+        {"name": "skull", "labels": [1, 2], "extract": "iso", "iso": 0.1, "composite": "surface", "lut": "contour",
+         "opacity": 0.6, "clipped": {"lut": "outline", "opacity": 0.3, "outline_opacity": true}},
+        {"name": "brain", "labels": [3, 4, 5, 6, 7, 8, 9, 10], "composite": "mip"}],
+      "clip_planes": [{"normal": [0, 0, 1], "offset": 0.2}]}
+  })";
+  const auto png = dir / "objects.png";
+  const Result r = run("render " + scene.string() + " -o " + png.string() + " --stats", "shearwarp-render");
+  ASSERT_EQ(r.code, 0) << r.err;
+  for (const char* key : {"\"extracted_voxels\"", "\"voxels:skull\"", "\"voxels:brain\"", "\"shear\"", "\"warp\""})
+    EXPECT_THAT(r.out, HasSubstr(key));
+  const hvr::Image image = hvr::io::read_image(png);
+  double alpha = 0.0;
+  for (const auto& p : image.pixels()) alpha += p.a;
+  EXPECT_GT(alpha, 100.0);  // something was drawn
+  const Result c = run("compare --methods shearwarp --reference raycast --reference-step 0.25 --set image.width=48 "
+                       "--set image.height=48 --frames 1",
+                       "shearwarp-compare");
+  ASSERT_EQ(c.code, 0) << c.err;
+  EXPECT_THAT(c.out, HasSubstr("shearwarp"));
+}
+
 TEST(Cli, NewMethodsAndScenesRefuseBadInputWithOneLine) {
   const auto dir = tmp_dir("refusals");
   const auto huge = dir / "huge.json";
@@ -207,6 +240,12 @@ TEST(Cli, NewMethodsAndScenesRefuseBadInputWithOneLine) {
       {"render --method sweep --set method.normals=\"sobel\" -o x.png", "method.normals"},
       {"render --method hybrid --set method.far_over_near=0.5 -o x.png", "method.far_over_near"},
       {"render " + huge.string() + " -o x.png", "huge.json: not valid JSON"},
+      {"render --method shearwarp --set 'method.objects=[{\"labels\": [1]}]' -o x.png", "has no volume.labels"},
+      {"render --method shearwarp --set 'method.objects=[{\"composite\": \"mip\", \"lut\": \"outline\"}]' -o x.png",
+       "method.objects[0].lut"},
+      {"render --method shearwarp --set camera.projection=\"perspective\" -o x.png", "shearwarp renders parallel projections"},
+      {"render --method shearwarp --set 'method.series=[\"missing.nrrd\"]' --set method.series_index=1 -o x.png",
+       "missing.nrrd"},
   };
   int n = 0;
   for (const auto& [args, phrase] : cases) {
