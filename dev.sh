@@ -85,7 +85,7 @@ sanitize() {
 fuzz() {
   local seconds=${1:-60}
   clang_build build-fuzz -DHVR_FUZZ=ON
-  local targets=(nifti nrrd vtk raw scene)
+  local targets=(nifti nrrd vtk raw scene mesh)
   cmake --build build-fuzz -j "$(nproc)" --target hvr_fuzz_seeds "${targets[@]/#/fuzz_}"
   ./build-fuzz/tests/fuzz/hvr_fuzz_seeds build-fuzz/seeds
   mkdir -p build-fuzz/artifacts

@@ -1,5 +1,7 @@
 // Writes each fuzz target's seed corpus: small valid files of every kind and encoding the
 // readers accept. Usage: hvr_fuzz_seeds DIR (makes DIR/<target>/...).
+#include <array>
+#include <bit>
 #include <cstdint>
 #include <cstring>
 #include <filesystem>
@@ -39,6 +41,45 @@ std::string nifti(int datatype, int bitpix, const std::vector<std::uint8_t>& vox
   return h + std::string(voxels.begin(), voxels.end());
 }
 
+// The unit cube as 6 quads (outward, counter-clockwise) over 8 corners.
+const float kCube[8][3] = {{0, 0, 0}, {1, 0, 0}, {1, 1, 0}, {0, 1, 0}, {0, 0, 1}, {1, 0, 1}, {1, 1, 1}, {0, 1, 1}};
+const int kCubeQuads[6][4] = {{0, 3, 2, 1}, {4, 5, 6, 7}, {0, 1, 5, 4}, {2, 3, 7, 6}, {1, 2, 6, 5}, {0, 4, 7, 3}};
+
+// Binary STL of the cube's 12 triangles (little-endian, as the format says).
+std::string cube_binary_stl(std::string header) {
+  header.resize(80, ' ');
+  std::string out = header;
+  auto u32 = [&](std::uint32_t v) {
+    for (int b = 0; b < 4; ++b) out.push_back(static_cast<char>((v >> (8 * b)) & 0xffu));
+  };
+  auto f32 = [&](float v) { u32(std::bit_cast<std::uint32_t>(v)); };
+  u32(12);
+  for (const auto& q : kCubeQuads) {
+    for (const std::array<int, 3> tri : {std::array<int, 3>{q[0], q[1], q[2]}, std::array<int, 3>{q[0], q[2], q[3]}}) {
+      for (int a = 0; a < 3; ++a) f32(0.0f);  // normal
+      for (int k = 0; k < 3; ++k)
+        for (int a = 0; a < 3; ++a) f32(kCube[tri[static_cast<std::size_t>(k)]][a]);
+      out.append(2, '\0');
+    }
+  }
+  return out;
+}
+
+std::string cube_ascii_stl() {
+  std::string out = "solid cube\n";
+  for (const auto& q : kCubeQuads) {
+    for (const std::array<int, 3> tri : {std::array<int, 3>{q[0], q[1], q[2]}, std::array<int, 3>{q[0], q[2], q[3]}}) {
+      out += " facet normal 0 0 0\n  outer loop\n";
+      for (int k : tri) {
+        out += "   vertex " + std::to_string(static_cast<int>(kCube[k][0])) + " " +
+               std::to_string(static_cast<int>(kCube[k][1])) + " " + std::to_string(static_cast<int>(kCube[k][2])) + "\n";
+      }
+      out += "  endloop\n endfacet\n";
+    }
+  }
+  return out + "endsolid cube\n";
+}
+
 }  // namespace
 
 int main(int argc, char** argv) {
@@ -71,5 +112,14 @@ int main(int argc, char** argv) {
   put(dir / "scene" / "default.json", hvr::default_scene_json(6).dump(2));
   put(dir / "scene" / "overrides.json",
       hvr::default_scene_json(6).dump() + "\n#set\ncamera.azimuth=45\nmode=\"iso\"\nshading.model=\"phong\"\n");
+  // Meshes (mesh_fuzz picks .stl by the first byte): the cube as an OBJ with quads in every
+  // reference form, as binary STL (one header starting with "solid"), as ASCII STL.
+  put(dir / "mesh" / "cube.obj",
+      "# cube\nmtllib cube.mtl\no cube\nv 0 0 0\nv 1 0 0\nv 1 1 0\nv 0 1 0\nv 0 0 1\nv 1 0 1\nv 1 1 1\nv 0 1 1 1\n"
+      "vt 0 0\nvn 0 0 1\ng sides\ns off\nusemtl grey\n"
+      "f 1 4 3 2\nf 5/1 6/1 7/1 8/1\nf 1//1 2//1 6//1 5//1\nf 3/1/1 4/1/1 8/1/1 7/1/1\nf -7 -6 -2 -3\nf -8/1/1 -4/1/1 -1/1/1 -5/1/1\n");
+  put(dir / "mesh" / "solid-header-binary.stl", cube_binary_stl("solid cube, but binary"));
+  put(dir / "mesh" / "binary.stl", cube_binary_stl(std::string(80, '\0')));
+  put(dir / "mesh" / "ascii.stl", cube_ascii_stl());
   return 0;
 }
