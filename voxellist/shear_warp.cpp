@@ -11,6 +11,7 @@
 #include <omp.h>
 
 #include "core/errors.h"
+#include "core/io/mesh_io.h"
 #include "core/io/volume_io.h"
 #include "core/json_reader.h"
 
@@ -169,6 +170,19 @@ ShearWarpOptions parse_shear_warp_options(const MethodOptions& options) {
       o.clip_planes.push_back(plane);
     }
   }
+  const nlohmann::json& meshes = r.raw("clip_meshes");
+  if (!meshes.is_null()) {
+    if (!meshes.is_array()) r.fail("clip_meshes", "must be an array of {\"file\": \"mesh.obj\", \"keep\": \"outside\"}");
+    for (std::size_t i = 0; i < meshes.size(); ++i) {
+      JsonReader m(meshes[i], options.file, "method.clip_meshes[" + std::to_string(i) + "]");
+      ClipMesh mesh;
+      mesh.file = m.string("file", "");
+      if (mesh.file.empty()) m.fail("file", "names the closed mesh (.obj or .stl)");
+      mesh.keep_inside = m.choice("keep", "outside", {"outside", "inside"}) == "inside";
+      m.finish();
+      o.clip_meshes.push_back(mesh);
+    }
+  }
   const int bits = r.integer("gradient_bits", 12, 12, 14);
   if (bits != 12 && bits != 14) r.fail("gradient_bits", "must be 12 (octahedral) or 14 (polar, 7 + 7 bits)");
   o.gradient_bits = bits;
@@ -261,12 +275,22 @@ std::uint32_t make_word(std::uint32_t old, LutMode mode, std::uint16_t value, st
 
 }  // namespace
 
+namespace {
+struct LoadedClipMesh {
+  std::shared_ptr<const InsideTest> test;
+  bool keep_inside = false;
+};
+}  // namespace
+
 struct ShearWarpRenderer::State {
   const Scene* scene = nullptr;
+  std::string scene_file;
   Grid grid;
   GradientCodec codec{12};
   std::vector<ObjectState> objects;
   std::vector<ClipPlane> planes;
+  std::vector<LoadedClipMesh> meshes;
+  bool clipping() const { return !planes.empty() || !meshes.empty(); }
   std::uint64_t generation = 1;  // bumped by every change that moves voxels between blocks
   bool empty = false;
   bool two_level = false;
@@ -302,6 +326,28 @@ struct ShearWarpRenderer::State {
   int dirty_r0 = 0, dirty_r1 = -1, dirty_c0 = 0, dirty_c1 = -1;
 };
 
+namespace {
+
+std::filesystem::path relative_to_scene(const std::string& file, const std::string& scene_file) {
+  std::filesystem::path p = file;
+  // "<built-in scene>" and other names in angle brackets: the working folder.
+  if (p.is_relative() && !scene_file.starts_with("<")) p = std::filesystem::path(scene_file).parent_path() / p;
+  return p;
+}
+
+}  // namespace
+
+static std::vector<LoadedClipMesh> load_meshes(const std::vector<ClipMesh>& meshes, const std::string& scene_file) {
+  std::vector<LoadedClipMesh> out;
+  for (const ClipMesh& m : meshes) {
+    const std::filesystem::path path = relative_to_scene(m.file, scene_file);
+    const TriangleMesh mesh = io::read_mesh(path);
+    check_closed(mesh, path.string());
+    out.push_back({std::make_shared<const InsideTest>(mesh), m.keep_inside});
+  }
+  return out;
+}
+
 ShearWarpRenderer::ShearWarpRenderer(const ShearWarpOptions& options)
     : state_(std::make_unique<State>()), options_(options) {}
 ShearWarpRenderer::~ShearWarpRenderer() = default;
@@ -317,6 +363,8 @@ void ShearWarpRenderer::prepare(const Scene& scene) {
   st.scene = &scene;
   st.codec = GradientCodec(options_.gradient_bits);
   st.planes = options_.clip_planes;
+  st.scene_file = scene.file;
+  st.meshes = load_meshes(options_.clip_meshes, scene.file);
   const Volume& volume = *scene.volume;
   st.empty = glm::any(glm::lessThan(volume.dims(), glm::ivec3(2)));
   std::vector<ObjectSpec> specs = options_.objects;
@@ -364,11 +412,8 @@ void ShearWarpRenderer::prepare(const Scene& scene) {
   st.rules = rules;
   st.volumes.assign(1 + options_.series.size(), nullptr);
   st.volumes[0] = scene.volume;
-  const std::filesystem::path base = std::filesystem::path(scene.file).parent_path();
   for (const std::string& f : options_.series) {
-    std::filesystem::path p = f;
-    if (p.is_relative() && !scene.file.starts_with("<")) p = base / p;  // "<built-in scene>": the working folder
-    st.series_files.push_back(p);
+    st.series_files.push_back(relative_to_scene(f, scene.file));
   }
   st.cache.assign(st.volumes.size(), {});
   st.active = 0;
@@ -466,6 +511,11 @@ void ShearWarpRenderer::set_clip_planes(std::vector<ClipPlane> planes) {
   ++state_->generation;
 }
 
+void ShearWarpRenderer::set_clip_meshes(const std::vector<ClipMesh>& meshes) {
+  state_->meshes = load_meshes(meshes, state_->scene_file);
+  ++state_->generation;
+}
+
 void ShearWarpRenderer::set_appearance(std::size_t object, const Appearance& normal, const Appearance& clipped) {
   ObjectState& o = state_->objects.at(object);
   if (o.spec.composite == Composite::kMip && (normal.lut != LutMode::kValue || clipped.lut != LutMode::kValue))
@@ -535,7 +585,8 @@ Contribution make_contribution(const ObjectState& o, const Appearance& a, bool o
 // keeping each block in extraction order, and rebuilds the renderable words of each block for
 // its LUT mode. One scan with a counting sort per entry; no re-extraction.
 // `cluster`: the view's direction cluster, 4 * (ray travels -axis) + 2 * (s_u < 0) + (s_v < 0).
-static void arrange_copy(ObjectState& o, int axis, int cluster, const std::vector<ClipPlane>& planes, const Grid& grid,
+static void arrange_copy(ObjectState& o, int axis, int cluster, const std::vector<ClipPlane>& planes,
+                         const std::vector<LoadedClipMesh>& meshes, const Grid& grid,
                          bool optimize, int threads) {
   RenderList& list = o.copies[static_cast<std::size_t>(axis)];
   Contribution normal = make_contribution(o, o.spec.appearance, optimize);
@@ -544,7 +595,8 @@ static void arrange_copy(ObjectState& o, int axis, int cluster, const std::vecto
   // Exact only while every voxel of the layer is drawn opaque: opacity 1, a colour-only LUT mode,
   // DVR or surface compositing, and nothing clipped away (clipping would open the layer).
   const LutMode lut = o.spec.appearance.lut;
-  if (optimize && o.spec.rule.criterion == Criterion::kIso && planes.empty() && o.spec.appearance.opacity >= 1.0f &&
+  if (optimize && o.spec.rule.criterion == Criterion::kIso && planes.empty() && meshes.empty() &&
+      o.spec.appearance.opacity >= 1.0f &&
       o.spec.composite != Composite::kMip && (lut == LutMode::kPhong || lut == LutMode::kContour ||
                                                (lut == LutMode::kOutline && !o.spec.appearance.outline_opacity)))
     normal.hidden_mask = static_cast<std::uint8_t>(1u << cluster);
@@ -565,7 +617,7 @@ static void arrange_copy(ObjectState& o, int axis, int cluster, const std::vecto
       for (std::uint32_t i = 0; i < count; ++i) {
         const std::uint32_t at = b + i;
         bool is_clipped = false;
-        if (!planes.empty()) {
+        if (!planes.empty() || !meshes.empty()) {
           glm::dvec3 idx;
           idx[axes[0]] = entry.offset_u + Packed::u(list.words[at]);
           idx[axes[1]] = entry.offset_v + Packed::v(list.words[at]);
@@ -576,6 +628,8 @@ static void arrange_copy(ObjectState& o, int axis, int cluster, const std::vecto
               is_clipped = true;
               break;
             }
+          for (std::size_t m = 0; m < meshes.size() && !is_clipped; ++m)
+            is_clipped = meshes[m].test->inside(p) != meshes[m].keep_inside;
         }
         const Contribution& c = is_clipped ? clipped : normal;
         const bool contributes = c(list.attributes.value[at], list.attributes.magnitude[at], list.attributes.hidden[at]);
@@ -648,7 +702,7 @@ Image ShearWarpRenderer::render(const View& view, FrameStats& stats) {
     const std::size_t a = static_cast<std::size_t>(w_axis);
     const bool cluster_matters = o.spec.rule.criterion == Criterion::kIso;
     if (o.arranged[a] != st.generation || (cluster_matters && o.arranged_cluster[a] != cluster)) {
-      arrange_copy(o, w_axis, cluster, st.planes, g, options_.optimize, threads);
+      arrange_copy(o, w_axis, cluster, st.planes, st.meshes, g, options_.optimize, threads);
       o.arranged[a] = st.generation;
       o.arranged_cluster[a] = cluster;
       ++counters_.reorders;
@@ -668,7 +722,7 @@ Image ShearWarpRenderer::render(const View& view, FrameStats& stats) {
   bool need_correction_table = false;  // only the gradient-opacity mode corrects per voxel
   for (const ObjectState& o : st.objects)
     need_correction_table = need_correction_table || o.spec.appearance.lut == LutMode::kGradientOpacity ||
-                            (!st.planes.empty() && o.spec.clipped.lut == LutMode::kGradientOpacity);
+                            (st.clipping() && o.spec.clipped.lut == LutMode::kGradientOpacity);
   st.corrections.clear();
   if (need_correction_table) st.corrections.emplace_back(k);
   const glm::vec3 to_viewer = glm::vec3(-d);
@@ -704,7 +758,7 @@ Image ShearWarpRenderer::render(const View& view, FrameStats& stats) {
             o.spec.contour_exponent);
     }
     // The clipped block's tables only when something can be clipped.
-    for (std::size_t b = 0; b < (st.planes.empty() ? 1u : 2u); ++b) {
+    for (std::size_t b = 0; b < (st.clipping() ? 2u : 1u); ++b) {
       const Appearance& a = *appearances[b];
       BlockLut& L = st.luts[oi][b];
       L.mode = a.lut;
@@ -1023,6 +1077,7 @@ void register_methods() {
       "  global           dvr (default) | mip: how objects combine (two-level rendering)\n"
       "  buffers          auto (default: one buffer where it suffices) | two_level\n"
       "  clip_planes      [{normal: [x, y, z], offset: d}]: dot(normal, p) > d is clipped\n"
+      "  clip_meshes      [{file: closed .obj or .stl, keep: outside (default) | inside}]\n"
       "  gradient_bits    12 (default, octahedral) | 14 (polar, 7 + 7 bits)\n"
       "  early_termination  skip voxels at pixels this opaque (default 1: exact)\n"
       "  order            front_to_back (default) | back_to_front (the paper's; single-buffer DVR)\n"

@@ -14,6 +14,7 @@
 
 #include "core/renderer.h"
 #include "core/transfer_function.h"
+#include "core/triangle_mesh.h"
 #include "voxellist/extract.h"
 #include "voxellist/gradient_codes.h"
 
@@ -61,11 +62,18 @@ struct ClipPlane {
   double offset = 0.0;
 };
 
+// A closed triangle mesh (OBJ or STL, world coordinates): the voxels on the side not kept are clipped.
+struct ClipMesh {
+  std::string file;   // relative to the scene file
+  bool keep_inside = false;
+};
+
 struct ShearWarpOptions {
   std::vector<ObjectSpec> objects;  // empty: one object derived from the scene's mode
   Global global = Global::kDvr;
   bool force_two_level = false;     // use the object and global buffers even where one suffices
   std::vector<ClipPlane> clip_planes;
+  std::vector<ClipMesh> clip_meshes;
   int gradient_bits = 12;
   double early_termination = 1.0;   // skip voxels whose base-plane pixel is this opaque (1: exact)
   bool back_to_front = false;       // the paper's order (single-buffer DVR only); default front to back
@@ -101,6 +109,7 @@ class ShearWarpRenderer final : public Renderer {
 
   // Interaction without re-extraction (applied lazily before the next frame):
   void set_clip_planes(std::vector<ClipPlane> planes);               // a reorder of each entry
+  void set_clip_meshes(const std::vector<ClipMesh>& meshes);        // loads and checks them; a reorder
   void set_appearance(std::size_t object, const Appearance& normal, const Appearance& clipped);
   void set_transfer_function(std::size_t object, const TransferFunction& tf);
   // The SwitchNode: render volume `index` of the series (0: the scene's) from now on. Its lists

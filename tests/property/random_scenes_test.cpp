@@ -15,6 +15,7 @@
 #include "raycast/structured_raycaster.h"
 #include "sweep/sweep_renderer.h"
 #include "tests/support/gl.h"
+#include "voxellist/shear_warp.h"
 
 namespace hvr {
 namespace {
@@ -62,11 +63,14 @@ TEST(RandomScenes, EveryMethodGivesFinitePixelsInRangeOrAnInputError) {
   raycast::register_methods();
   gl::register_methods();
   sweep::register_methods();
+  voxellist::register_methods();
   const bool gl_available = test::context_missing("auto").empty();
   const std::vector<std::pair<std::string, nlohmann::json>> methods = {
       {"raycast", {{"step", 0.5}}},       {"raycast-analytic", {{"step", 0.5}}}, {"slice3d", {{"step", 0.5}}},
       {"slice2d", {{"step", 0.5}}},       {"hybrid", {{"step", 0.5}}},           {"sweep", {{"step", 0.5}}},
       {"sweep", {{"step", 0.5}, {"resampling", "cpu"}}},
+      {"shearwarp", nlohmann::json::object()},
+      {"shearwarp", {{"gradient_bits", 14}, {"buffers", "two_level"}, {"clip_planes", {{{"normal", {1, 0.3, 0}}, {"offset", 0.1}}}}}},
   };
   std::mt19937 rng(20261214);
   int rendered = 0, refused = 0;

@@ -4,6 +4,7 @@
 #include <algorithm>
 #include <cstdio>
 #include <filesystem>
+#include <fstream>
 #include <cmath>
 #include <random>
 #include <map>
@@ -554,6 +555,56 @@ TEST(ShearWarp, TimeSeriesSwitchExtractsEachVolumeOnce) {
   EXPECT_THROW(r.select_volume(2), InputError);
   ShearWarpRenderer missing(options_from({{"series", {HVR_TEST_TMP "/voxellist/none.nrrd"}}, {"series_index", 1}}));
   EXPECT_THROW(missing.prepare(scene), InputError);
+}
+
+// A closed, non-convex clip mesh (an L-shaped prism, written as OBJ) clips by reorder exactly the
+// voxels an analytic test of the same L finds; an open mesh is refused.
+TEST(ShearWarp, ClipMeshEqualsTheAnalyticClip) {
+  std::filesystem::create_directories(HVR_TEST_TMP "/voxellist");
+  // The L: [x0, x0 + 2a] x [y0, y0 + a] and [x0, x0 + a] x [y0, y0 + 2a], z in [z0, z1]; corners off
+  // the voxel lattice, so no voxel lies on a face.
+  const double x0 = -0.613, y0 = -0.587, a = 0.71, z0 = -0.777, z1 = 0.693;
+  const std::vector<glm::dvec2> polygon = {{0, 0}, {2, 0}, {2, 1}, {1, 1}, {1, 2}, {0, 2}};
+  std::string obj;
+  for (const double z : {z0, z1})
+    for (const glm::dvec2& q : polygon) obj += "v " + std::to_string(x0 + a * q.x) + " " + std::to_string(y0 + a * q.y) + " " + std::to_string(z) + "\n";
+  for (int i = 0; i < 6; ++i) {  // sides as quads (1-based, bottom i, top i + 6)
+    const int j = (i + 1) % 6;
+    obj += "f " + std::to_string(i + 1) + " " + std::to_string(j + 1) + " " + std::to_string(j + 7) + " " + std::to_string(i + 7) + "\n";
+  }
+  obj += "f 1 3 2\nf 1 4 3\nf 1 5 4\nf 1 6 5\n";      // bottom cap: a fan from the convex corner
+  obj += "f 7 8 9\nf 7 9 10\nf 7 10 11\nf 7 11 12\n";  // top cap
+  const std::string file = HVR_TEST_TMP "/voxellist/l_prism.obj";
+  std::ofstream(file) << obj;
+  const auto in_l = [&](const glm::dvec3& p) {
+    if (!(p.z > z0 && p.z < z1)) return false;
+    const double u = (p.x - x0) / a, v = (p.y - y0) / a;
+    return (u > 0 && u < 2 && v > 0 && v < 1) || (u > 0 && u < 1 && v > 0 && v < 2);
+  };
+  const Scene scene = phantom("shepp-logan", 64, 96, {{"transfer_function", kSheppTf}});
+  ShearWarpRenderer meshed(options_from({{"clip_meshes", {{{"file", file}}}}}));
+  meshed.prepare(scene);
+  FrameStats stats;
+  const Image clipped = meshed.render(scene.view(), stats);
+  ShearWarpOptions filtered = options_from({});
+  filtered.keep = [&](const glm::dvec3& p) { return !in_l(p); };
+  ShearWarpRenderer extracted(filtered);
+  extracted.prepare(scene);
+  EXPECT_TRUE(test::bit_identical(clipped, extracted.render(scene.view(), stats)));
+  EXPECT_GT(rmse_lsb(clipped, shear_warp(scene).image), 1.0);
+  // keep: inside is the complement.
+  ShearWarpRenderer inside(options_from({{"clip_meshes", {{{"file", file}, {"keep", "inside"}}}}}));
+  inside.prepare(scene);
+  ShearWarpOptions complement = options_from({});
+  complement.keep = in_l;
+  ShearWarpRenderer kept(complement);
+  kept.prepare(scene);
+  EXPECT_TRUE(test::bit_identical(inside.render(scene.view(), stats), kept.render(scene.view(), stats)));
+  // An open mesh (the top cap missing) is one clear error.
+  const std::string open = HVR_TEST_TMP "/voxellist/open.obj";
+  std::ofstream(open) << obj.substr(0, obj.find("f 7 8 9"));
+  ShearWarpRenderer bad(options_from({{"clip_meshes", {{{"file", open}}}}}));
+  EXPECT_THROW(bad.prepare(scene), InputError);
 }
 
 TEST(ShearWarp, BadOptionsAndScenesAreInputErrors) {
