@@ -16,6 +16,11 @@ add_compile_options(-Wall -Wextra -Wpedantic -Wshadow -Wconversion -Wno-sign-con
 if(HVR_WERROR)
   add_compile_options(-Werror)
 endif()
+if(HVR_FUZZ)
+  # Coverage feedback from the libraries too, not only from each fuzz target's own file: without
+  # it libFuzzer sees about 150 edges of a parser thousands of edges long.
+  add_compile_options(-fsanitize=fuzzer-no-link)
+endif()
 
 find_package(glm REQUIRED)
 find_package(nlohmann_json 3 REQUIRED)
