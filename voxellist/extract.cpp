@@ -2,8 +2,11 @@
 #include "voxellist/extract.h"
 
 #include <algorithm>
+#include <atomic>
 #include <chrono>
 #include <cmath>
+#include <exception>
+#include <mutex>
 
 #include <omp.h>
 
@@ -203,9 +206,22 @@ Extraction extract(const Volume& volume, const Volume* labels, const ValueWindow
       if (member(rules[o], s, label)) return static_cast<int>(o);
     return -1;
   };
+  // The records are checked against the memory budget as they grow (an InputError after the
+  // loop), and any exception inside the parallel loop (the `keep` hook's, an allocation's) is
+  // carried out of it instead of terminating.
+  const std::uint64_t record_limit = memory_budget() / (3 * 13 + sizeof(Record));
+  std::atomic<std::uint64_t> records{0};
+  std::atomic<bool> stop{false};
+  std::exception_ptr failure;
+  std::mutex failure_mutex;
+  std::vector<std::uint8_t> touches_face(rules.size(), 0);
+  std::mutex face_mutex;
 #pragma omp parallel for schedule(dynamic, 1) num_threads(n_threads)
   for (int k = 0; k < g.dims.z; ++k) {
+    if (stop.load(std::memory_order_relaxed)) continue;
     std::vector<Record>& slice = slices[static_cast<std::size_t>(k)];
+    std::vector<std::uint8_t> face(rules.size(), 0);
+    try {
     for (int j = 0; j < g.dims.y; ++j)
       for (int i = 0; i < g.dims.x; ++i) {
         const float s = field.value(i, j, k);
@@ -214,6 +230,8 @@ Extraction extract(const Volume& volume, const Volume* labels, const ValueWindow
         const ObjectRule& rule = rules[static_cast<std::size_t>(object)];
         if (rule.criterion == Criterion::kIso) {
           if (!(s >= rule.iso)) continue;
+          if (i == 0 || j == 0 || k == 0 || i == g.dims.x - 1 || j == g.dims.y - 1 || k == g.dims.z - 1)
+            face[static_cast<std::size_t>(object)] = 1;
           // The object's surface: a neighbour below the iso-value, or one that is not the object's
           // (so that an object touching another one is closed there too).
           bool below = false;
@@ -268,7 +286,17 @@ Extraction extract(const Volume& volume, const Volume* labels, const ValueWindow
                          static_cast<std::uint16_t>(std::lround(std::clamp(s, 0.0f, 1.0f) * 65535.0f)),
                          codec.encode(grad), magnitude, static_cast<std::uint16_t>(object), hidden});
       }
+    } catch (...) {
+      std::lock_guard<std::mutex> lock(failure_mutex);
+      if (!failure) failure = std::current_exception();
+      stop = true;
+    }
+    if (records.fetch_add(slice.size()) + slice.size() > record_limit) stop = true;
+    std::lock_guard<std::mutex> lock(face_mutex);
+    for (std::size_t o = 0; o < rules.size(); ++o) touches_face[o] |= face[o];
   }
+  if (failure) std::rethrow_exception(failure);
+  check_memory(records.load() * (3 * 13 + sizeof(Record)), "shearwarp: the RenderLists of this volume");
   out.scanned = static_cast<std::size_t>(g.dims.x) * g.dims.y * g.dims.z;
 
   std::vector<std::size_t> counts(rules.size(), 0);
@@ -278,10 +306,6 @@ Extraction extract(const Volume& volume, const Volume* labels, const ValueWindow
       ++counts[r.object];
       max_magnitude[r.object] = std::max(max_magnitude[r.object], r.magnitude);
     }
-  std::size_t total = 0;
-  for (std::size_t c : counts) total += c;
-  // Three copies of word, value, gradient code and magnitude, plus the scan's records.
-  check_memory(static_cast<std::uint64_t>(total) * (3 * 13 + sizeof(Record)), "shearwarp: the RenderLists");
   out.objects.resize(rules.size());
 #pragma omp parallel for schedule(dynamic, 1) num_threads(std::min(n_threads, 3)) collapse(2)
   for (int o = 0; o < static_cast<int>(rules.size()); ++o)
@@ -289,6 +313,7 @@ Extraction extract(const Volume& volume, const Volume* labels, const ValueWindow
       out.objects[static_cast<std::size_t>(o)].copies[static_cast<std::size_t>(axis)] =
           build_copy(slices, static_cast<std::uint16_t>(o), axis, g, counts[static_cast<std::size_t>(o)]);
   for (std::size_t o = 0; o < rules.size(); ++o) {
+    out.objects[o].cluster_culling = rules[o].criterion == Criterion::kIso && !touches_face[o] && !keep;
     out.objects[o].voxels = counts[o];
     out.objects[o].max_magnitude = max_magnitude[o];
   }

@@ -46,6 +46,10 @@ struct ExtractedObject {
   std::array<RenderList, 3> copies;
   std::size_t voxels = 0;
   float max_magnitude = 0.0f;  // for the 4-bit gradient-magnitude channel's scale
+  // Iso objects: whether the direction-cluster bits may be used. Not when the object's inside
+  // reaches a face of the volume (a ray entering there meets no drawn surface voxel, so the
+  // "an opaque voxel of the object came first" argument fails), nor when `keep` filtered voxels.
+  bool cluster_culling = false;
 };
 
 struct Extraction {

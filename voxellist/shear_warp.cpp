@@ -14,6 +14,7 @@
 #include "core/io/mesh_io.h"
 #include "core/io/volume_io.h"
 #include "core/json_reader.h"
+#include "core/memory_budget.h"
 
 namespace hvr::voxellist {
 
@@ -44,6 +45,18 @@ std::pair<float, float> opacity_support(const TransferFunction& tf) {
   for (const TfPoint& q : p)
     if (q.rgba.a > 0.0) lo = std::min(lo, static_cast<float>(q.s)), hi = std::max(hi, static_cast<float>(q.s));
   return {lo, hi};
+}
+
+// The default object's rule: the voxels a transfer function can show (MIP: anything at or above
+// the first visible value, which may be the maximum).
+ObjectRule support_rule(const TransferFunction& tf, bool mip) {
+  const auto [lo, hi] = opacity_support(tf);
+  ObjectRule rule;
+  rule.has_range = true;
+  rule.range_lo = lo;
+  rule.range_hi = mip ? 1.0f : hi;
+  if (lo > hi) rule.range_lo = rule.range_hi = 2.0f;  // nothing is visible
+  return rule;
 }
 
 LutMode parse_lut(const std::string& s) {
@@ -120,6 +133,9 @@ ObjectSpec read_object(const nlohmann::json& json, const std::string& file, cons
     if (!o.clipped_lut_given) o.clipped.lut = o.appearance.lut;
     if (o.composite == Composite::kMip && o.clipped.lut != LutMode::kValue)
       c.fail("lut", "a mip object composites its values: its lut must be \"value\"");
+    if (o.composite == Composite::kMip && o.clipped.opacity != 0.0f && o.clipped.opacity != o.appearance.opacity)
+      c.fail("opacity", "a mip object's clipped voxels are removed (0) or drawn like the rest (the object's opacity): "
+                        "its maximum is classified once");
     c.finish();
   } else {
     o.clipped.lut = o.appearance.lut;
@@ -205,16 +221,19 @@ ShearWarpOptions parse_shear_warp_options(const MethodOptions& options) {
 
 // ---------------------------------------------------------------------------------------------
 
-namespace {
-
+// One object: its settings, its three axis copies and their arrangement state.
 struct ObjectState {
   ObjectSpec spec;
   TransferFunction tf;
   float max_magnitude = 0.0f;
+  bool cluster_culling = false;  // ExtractedObject::cluster_culling
   std::array<RenderList, 3> copies;
   std::array<std::uint64_t, 3> arranged{0, 0, 0};  // the generation each copy's blocks reflect
   std::array<int, 3> arranged_cluster{-1, -1, -1};   // and the direction cluster they were culled for
 };
+
+namespace {
+
 
 // What one block's voxels need this frame.
 struct BlockLut {
@@ -231,6 +250,7 @@ struct BlockLut {
   float opacity = 1.0f;
   bool outline_opacity = false;
   bool code14 = false;
+  unsigned mip_floor = 0;               // MIP: the smallest 12-bit value with non-zero opacity
 };
 
 template <LutMode M>
@@ -262,11 +282,11 @@ template <LutMode M>
 
 // The renderable word of one voxel under a LUT mode.
 std::uint32_t make_word(std::uint32_t old, LutMode mode, std::uint16_t value, std::uint16_t gradient, float magnitude,
-                        float max_magnitude) {
+                        float largest) {
   const std::uint32_t position = Packed::position(old);
   if (mode == LutMode::kValue) return position | (q12(value) << 16);
   if (mode == LutMode::kGradientOpacity) {
-    const float m = max_magnitude > 0.0f ? magnitude / max_magnitude : 0.0f;
+    const float m = largest > 0.0f ? magnitude / largest : 0.0f;
     const unsigned m4 = static_cast<unsigned>(std::clamp(m * 16.0f, 0.0f, 15.0f));
     return position | (q12(value) << 16) | (m4 << 28);
   }
@@ -282,6 +302,13 @@ struct LoadedClipMesh {
 };
 }  // namespace
 
+struct ShearWarpRenderer::Extracted {
+  Grid grid;
+  std::vector<ObjectState> objects;
+  double seconds = 0.0;
+  std::size_t scanned = 0, voxels = 0;
+};
+
 struct ShearWarpRenderer::State {
   const Scene* scene = nullptr;
   std::string scene_file;
@@ -290,6 +317,7 @@ struct ShearWarpRenderer::State {
   std::vector<ObjectState> objects;
   std::vector<ClipPlane> planes;
   std::vector<LoadedClipMesh> meshes;
+  bool needs_extraction = false;  // a transfer-function change widened the default object's support
   bool clipping() const { return !planes.empty() || !meshes.empty(); }
   std::uint64_t generation = 1;  // bumped by every change that moves voxels between blocks
   bool empty = false;
@@ -378,11 +406,8 @@ void ShearWarpRenderer::prepare(const Scene& scene) {
       o.composite = Composite::kDvr;  // opaque surface voxels: front to back, the first one wins
       o.appearance.lut = LutMode::kPhong;
     } else {
-      const auto [lo, hi] = opacity_support(scene.transfer_function);
-      o.rule.has_range = true;
-      o.rule.range_lo = lo;
-      o.rule.range_hi = scene.mode == Mode::kMip ? 1.0f : hi;  // MIP: anything above the first visible value may be the maximum
-      if (lo > hi) o.rule.range_lo = 2.0f, o.rule.range_hi = 2.0f;  // nothing is visible
+      o.rule = support_rule(scene.transfer_function, scene.mode == Mode::kMip);
+      o.range_from_transfer_function = true;
       o.composite = scene.mode == Mode::kMip ? Composite::kMip : Composite::kDvr;
       o.appearance.lut = scene.mode == Mode::kDvr && scene.shading.enabled ? LutMode::kShadedValue : LutMode::kValue;
     }
@@ -418,40 +443,51 @@ void ShearWarpRenderer::prepare(const Scene& scene) {
   st.cache.assign(st.volumes.size(), {});
   st.active = 0;
   if (st.empty) return;
-  extract_active();
+  show(extract_volume(*st.volumes[0], nullptr, scene.volume_name));
   if (options_.series_index > 0) select_volume(static_cast<std::size_t>(options_.series_index));
 }
 
-void ShearWarpRenderer::extract_active() {
-  State& st = *state_;
+// Extracts `volume` for the current rules, the objects' settings taken from `settings` (the
+// volume shown before) or from the scene; touches no state, so a failure leaves the renderer as
+// it was.
+ShearWarpRenderer::Extracted ShearWarpRenderer::extract_volume(const Volume& volume, const std::vector<ObjectState>* settings,
+                                                               const std::string& what) const {
+  const State& st = *state_;
   const Scene& scene = *st.scene;
-  const Volume& volume = *st.volumes[st.active];
   if (scene.labels && scene.labels->dims() != volume.dims())
-    throw InputError(scene.file + ": method.series[" + std::to_string(st.active - 1) +
-                     "]: dimensions differ from the label volume's");
+    throw InputError(what + ": dimensions differ from the label volume's");
   Extraction ex = extract(volume, scene.labels.get(), scene.window, st.rules, st.codec, options_.threads, options_.keep);
-  st.grid = ex.grid;
-  ++counters_.extractions;
-  counters_.extraction_s = ex.seconds;
-  counters_.voxels_scanned = ex.scanned;
-  counters_.voxels_extracted = 0;
-  const std::vector<ObjectState> previous = std::move(st.objects);
-  st.objects.clear();
+  Extracted out;
+  out.grid = ex.grid;
+  out.seconds = ex.seconds;
+  out.scanned = ex.scanned;
   for (std::size_t i = 0; i < st.specs.size(); ++i) {
     ObjectState os;
-    if (i < previous.size()) {  // the settings of the volume shown before carry over
-      os.spec = previous[i].spec;
-      os.tf = previous[i].tf;
+    if (settings && i < settings->size()) {  // the settings of the volume shown before carry over
+      os.spec = (*settings)[i].spec;
+      os.tf = (*settings)[i].tf;
     } else {
       os.spec = st.specs[i];
       if (!os.spec.has_color) os.spec.color = scene.iso_color;
       os.tf = st.specs[i].has_transfer_function ? st.specs[i].transfer_function : scene.transfer_function;
     }
     os.max_magnitude = ex.objects[i].max_magnitude;
+    os.cluster_culling = ex.objects[i].cluster_culling;
     os.copies = std::move(ex.objects[i].copies);
-    counters_.voxels_extracted += ex.objects[i].voxels;
-    st.objects.push_back(std::move(os));
+    out.voxels += ex.objects[i].voxels;
+    out.objects.push_back(std::move(os));
   }
+  return out;
+}
+
+void ShearWarpRenderer::show(Extracted fresh) {
+  State& st = *state_;
+  st.grid = fresh.grid;
+  st.objects = std::move(fresh.objects);
+  ++counters_.extractions;
+  counters_.extraction_s = fresh.seconds;
+  counters_.voxels_scanned = fresh.scanned;
+  counters_.voxels_extracted = fresh.voxels;
   ++st.generation;
 }
 
@@ -460,41 +496,39 @@ std::size_t ShearWarpRenderer::volume_count() const { return state_->volumes.siz
 void ShearWarpRenderer::select_volume(std::size_t index) {
   State& st = *state_;
   if (index >= st.volumes.size())
-    throw InputError("shearwarp: volume " + std::to_string(index) + " of a series of " + std::to_string(st.volumes.size()));
+    throw InputError(st.scene_file + ": method.series_index: " + std::to_string(index) + " is beyond the series (" +
+                     std::to_string(st.volumes.size() - 1) + " files)");
   if (index == st.active || st.empty) return;
-  State::Cached& out = st.cache[st.active];
-  out.extracted = true;
-  out.grid = st.grid;
-  out.objects = std::move(st.objects);
-  const std::vector<ObjectState>& settings = out.objects;
-  st.active = index;
   State::Cached& in = st.cache[index];
   if (in.extracted) {
-    st.grid = in.grid;
-    st.objects = std::move(in.objects);
-    in.extracted = false;
-    for (std::size_t i = 0; i < st.objects.size(); ++i) {
-      st.objects[i].spec = settings[i].spec;
-      st.objects[i].tf = settings[i].tf;
+    std::vector<ObjectState> objects = std::move(in.objects);
+    for (std::size_t i = 0; i < objects.size(); ++i) {
+      objects[i].spec = st.objects[i].spec;
+      objects[i].tf = st.objects[i].tf;
     }
+    in.extracted = false;
+    State::Cached& out = st.cache[st.active];
+    out = {true, st.grid, std::move(st.objects)};
+    st.grid = in.grid;
+    st.objects = std::move(objects);
+    st.active = index;
     ++st.generation;
     return;
   }
-  if (!st.volumes[index]) {
+  // Load and extract before changing anything: a missing or bad file leaves the current volume.
+  std::shared_ptr<const Volume> volume = st.volumes[index];
+  const std::string what = st.series_files[index - 1].string();
+  if (!volume) {
     auto v = std::make_shared<Volume>(io::read_volume(st.series_files[index - 1]));
     if (glm::any(glm::lessThan(v->dims(), glm::ivec3(2))))
-      throw InputError(st.series_files[index - 1].string() + ": needs at least 2 voxels per axis for shearwarp");
-    st.volumes[index] = std::move(v);
+      throw InputError(what + ": needs at least 2 voxels per axis for shearwarp");
+    volume = std::move(v);
   }
-  // The settings to carry over (no lists); extract_active fills in the lists.
-  st.objects.clear();
-  for (const ObjectState& o : settings) {
-    ObjectState carry;
-    carry.spec = o.spec;
-    carry.tf = o.tf;
-    st.objects.push_back(std::move(carry));
-  }
-  extract_active();
+  Extracted fresh = extract_volume(*volume, &st.objects, what);
+  st.volumes[index] = volume;
+  st.cache[st.active] = {true, st.grid, std::move(st.objects)};
+  st.active = index;
+  show(std::move(fresh));
 }
 
 std::vector<std::pair<std::string, double>> ShearWarpRenderer::prepare_stats() const {
@@ -520,14 +554,30 @@ void ShearWarpRenderer::set_appearance(std::size_t object, const Appearance& nor
   ObjectState& o = state_->objects.at(object);
   if (o.spec.composite == Composite::kMip && (normal.lut != LutMode::kValue || clipped.lut != LutMode::kValue))
     throw InputError("shearwarp: " + o.spec.name + ": a mip object's lut must be value");
+  if (o.spec.composite == Composite::kMip && clipped.opacity != 0.0f && clipped.opacity != normal.opacity)
+    throw InputError("shearwarp: " + o.spec.name + ": a mip object's clipped voxels are removed (opacity 0) or drawn like the rest");
   o.spec.appearance = normal;
   o.spec.clipped = clipped;
   ++state_->generation;
 }
 
 void ShearWarpRenderer::set_transfer_function(std::size_t object, const TransferFunction& tf) {
-  state_->objects.at(object).tf = tf;
-  ++state_->generation;
+  State& st = *state_;
+  ObjectState& o = st.objects.at(object);
+  o.tf = tf;
+  ++st.generation;
+  // The scene-derived object holds the old function's opacity support only: a function visible
+  // outside it needs those voxels, so the volume is extracted again before the next frame.
+  if (o.spec.range_from_transfer_function) {
+    const ObjectRule wider = support_rule(tf, o.spec.composite == Composite::kMip);
+    const ObjectRule& now = st.rules.at(object);
+    if (wider.range_lo < now.range_lo || wider.range_hi > now.range_hi) {
+      st.rules[object] = wider;
+      st.specs[object].rule = wider;
+      o.spec.rule = wider;
+      st.needs_extraction = true;
+    }
+  }
 }
 
 namespace {
@@ -584,6 +634,16 @@ Contribution make_contribution(const ObjectState& o, const Appearance& a, bool o
 // Reorders every entry of one copy into its four blocks (clipped or not, contributing or not),
 // keeping each block in extraction order, and rebuilds the renderable words of each block for
 // its LUT mode. One scan with a counting sort per entry; no re-extraction.
+// Whether an object's iso voxels may be culled per direction cluster: exact only while every voxel
+// of the occluding layer is drawn opaque (opacity 1, a colour-only LUT mode, DVR or surface
+// compositing) and nothing is clipped away (clipping would open the layer), and only where the
+// extraction found it sound (ExtractedObject::cluster_culling).
+static bool cluster_culling_applies(const ObjectState& o, bool clipping) {
+  const LutMode lut = o.spec.appearance.lut;
+  return o.cluster_culling && !clipping && o.spec.appearance.opacity >= 1.0f && o.spec.composite != Composite::kMip &&
+         (lut == LutMode::kPhong || lut == LutMode::kContour || (lut == LutMode::kOutline && !o.spec.appearance.outline_opacity));
+}
+
 // `cluster`: the view's direction cluster, 4 * (ray travels -axis) + 2 * (s_u < 0) + (s_v < 0).
 static void arrange_copy(ObjectState& o, int axis, int cluster, const std::vector<ClipPlane>& planes,
                          const std::vector<LoadedClipMesh>& meshes, const Grid& grid,
@@ -592,13 +652,7 @@ static void arrange_copy(ObjectState& o, int axis, int cluster, const std::vecto
   Contribution normal = make_contribution(o, o.spec.appearance, optimize);
   const Contribution clipped = make_contribution(o, o.spec.clipped, optimize);
   // Iso-surface voxels behind an opaque layer of their own object, for this direction cluster.
-  // Exact only while every voxel of the layer is drawn opaque: opacity 1, a colour-only LUT mode,
-  // DVR or surface compositing, and nothing clipped away (clipping would open the layer).
-  const LutMode lut = o.spec.appearance.lut;
-  if (optimize && o.spec.rule.criterion == Criterion::kIso && planes.empty() && meshes.empty() &&
-      o.spec.appearance.opacity >= 1.0f &&
-      o.spec.composite != Composite::kMip && (lut == LutMode::kPhong || lut == LutMode::kContour ||
-                                               (lut == LutMode::kOutline && !o.spec.appearance.outline_opacity)))
+  if (optimize && cluster_culling_applies(o, !planes.empty() || !meshes.empty()))
     normal.hidden_mask = static_cast<std::uint8_t>(1u << cluster);
   const std::array<int, 3> axes = copy_axes(axis);
   const int n = static_cast<int>(list.entries.size());
@@ -678,6 +732,11 @@ Image ShearWarpRenderer::render(const View& view, FrameStats& stats) {
     throw InputError(scene.file + ": camera.projection: shearwarp renders parallel projections "
                      "(docs/shearwarp.md says what perspective would take)");
   const int threads = options_.threads > 0 ? options_.threads : omp_get_max_threads();
+  if (st.needs_extraction) {
+    show(extract_volume(*st.volumes[st.active], &st.objects, scene.volume_name));
+    for (State::Cached& c : st.cache) c = {};  // the other volumes' lists have the old support too
+    st.needs_extraction = false;
+  }
   const auto t0 = Clock::now();
 
   // The factorisation: principal axis w of the view direction in grid coordinates, the shear
@@ -700,7 +759,7 @@ Image ShearWarpRenderer::render(const View& view, FrameStats& stats) {
   const int cluster = (forward_w ? 0 : 4) + (su < 0.0 ? 2 : 0) + (sv < 0.0 ? 1 : 0);
   for (ObjectState& o : st.objects) {
     const std::size_t a = static_cast<std::size_t>(w_axis);
-    const bool cluster_matters = o.spec.rule.criterion == Criterion::kIso;
+    const bool cluster_matters = options_.optimize && cluster_culling_applies(o, st.clipping());
     if (o.arranged[a] != st.generation || (cluster_matters && o.arranged_cluster[a] != cluster)) {
       arrange_copy(o, w_axis, cluster, st.planes, st.meshes, g, options_.optimize, threads);
       o.arranged[a] = st.generation;
@@ -794,6 +853,12 @@ Image ShearWarpRenderer::render(const View& view, FrameStats& stats) {
       L.straight = straight.data();
       L.raw = raw.data();
       L.associated = assoc.data();
+      L.mip_floor = kLut;
+      for (int q = 0; q < kLut; ++q)
+        if (straight[static_cast<std::size_t>(q)].a > 0.0f) {
+          L.mip_floor = static_cast<unsigned>(q);
+          break;
+        }
     }
   }
   const auto t2 = Clock::now();
@@ -818,6 +883,12 @@ Image ShearWarpRenderer::render(const View& view, FrameStats& stats) {
   // pixel (row, column) is at (row + 1) * stride + column + 1.
   const std::size_t stride = static_cast<std::size_t>(W) + 2;
   const std::size_t pixels = stride * static_cast<std::size_t>(H + 2);
+  // Pixel indices are 32-bit (the union-find); the buffers: colour and the next-open index, plus
+  // the object buffer's colour, id, value and flag with two-level compositing.
+  if (pixels >= (std::size_t{1} << 32))
+    throw InputError(scene.file + ": the base plane of " + std::to_string(W) + " x " + std::to_string(H) +
+                     " pixels is beyond shearwarp's 2^32");
+  check_memory(static_cast<std::uint64_t>(pixels) * (st.two_level ? 45u : 20u), "shearwarp: the base plane");
   // The base-plane rectangle any voxel can reach this frame: the warp maps only the pixels over it.
   int box_u0 = W, box_u1 = -1, box_v0 = H, box_v1 = -1;
   for (const Item& item : items) {
@@ -904,6 +975,9 @@ Image ShearWarpRenderer::render(const View& view, FrameStats& stats) {
       const int vlo = std::clamp(r0 - ov, 0, kTile), vhi = std::clamp(r1 - ov, 0, kTile);
       if (vlo >= vhi) continue;
       for (int block = 0; block < 2; ++block) {
+        // A MIP object's clipped voxels are removed (opacity 0) or drawn like the rest (its maximum
+        // is classified once, with the object's settings).
+        if (block == 1 && o.spec.composite == Composite::kMip && !(o.spec.clipped.opacity > 0.0f)) continue;
         const std::uint32_t* begin = list.words.data() + (block == 0 ? e.first : e.first_clipped);
         const std::uint32_t* end = list.words.data() + (block == 0 ? e.last : e.last_clipped);
         if (begin == end) continue;
@@ -949,8 +1023,8 @@ Image ShearWarpRenderer::render(const View& view, FrameStats& stats) {
                   const auto before = [key](std::uint32_t x) { return Packed::position(x) < key; };
                   const std::uint32_t* from = w + 1;
                   std::ptrdiff_t step = 1;
-                  while (from + step < hi && before(from[step])) from += step, step *= 2;
-                  w = std::partition_point(from, std::min(from + step, hi), before);
+                  while (step < hi - from && before(from[step])) from += step, step *= 2;
+                  w = std::partition_point(from, from + std::min(step, static_cast<std::ptrdiff_t>(hi - from)), before);
                   continue;
                 }
                 glm::vec4& G = st.global[p];
@@ -968,22 +1042,33 @@ Image ShearWarpRenderer::render(const View& view, FrameStats& stats) {
               ++n;
             }
           } else {
+            // Segments are made of contributing voxels only: a transparent voxel (a MIP voxel below
+            // the first visible value) neither opens a segment nor takes a surface's place, so the
+            // optimiser, which removes exactly those, cannot change the image.
             const Composite comp = o.spec.composite;
             for (const std::uint32_t* w = lo; w != hi; ++w) {
               const std::size_t p = at(*w);
               if (!global_mip && st.global[p].a >= et) continue;
+              const unsigned q = Packed::main12(*w);
+              glm::vec4 c(0.0f);
+              if (comp == Composite::kMip) {
+                if (q < L.mip_floor) continue;
+              } else {
+                c = voxel_color<M>(L, *w, values[w - lo]);
+                if (!(c.a > 0.0f)) continue;
+              }
               if (st.id[p] != item.object) {
                 if (st.id[p] >= 0) flush(p);
                 st.id[p] = item.object;
               }
               ++n;
               if (comp == Composite::kMip) {
-                st.qmax[p] = std::max(st.qmax[p], static_cast<std::int32_t>(Packed::main12(*w)));
+                st.qmax[p] = std::max(st.qmax[p], static_cast<std::int32_t>(q));
               } else if (comp == Composite::kSurface) {
-                if (!st.hit[p]) st.local[p] = voxel_color<M>(L, *w, values[w - lo]), st.hit[p] = 1;
+                if (!st.hit[p]) st.local[p] = c, st.hit[p] = 1;
               } else {
                 glm::vec4& l = st.local[p];
-                l += (1.0f - l.a) * voxel_color<M>(L, *w, values[w - lo]);
+                l += (1.0f - l.a) * c;
               }
             }
           }
@@ -1046,8 +1131,8 @@ Image ShearWarpRenderer::render(const View& view, FrameStats& stats) {
     double bu = row.x + bx.x * x0, bv = row.y + bx.y * x0;
     for (int x = static_cast<int>(x0); x <= static_cast<int>(x1); ++x, bu += bx.x, bv += bx.y) {
       if (!(bu > -1.0 && bv > -1.0 && bu < W && bv < H)) continue;
-      const int iu = static_cast<int>(bu + 1.0) - 1, iv = static_cast<int>(bv + 1.0) - 1;  // floor on (-1, W)
-      const float au = static_cast<float>(bu - iu), av = static_cast<float>(bv - iv);
+      const int iu = std::min(static_cast<int>(std::floor(bu)), W - 1), iv = std::min(static_cast<int>(std::floor(bv)), H - 1);
+      const float au = std::min(1.0f, static_cast<float>(bu - iu)), av = std::min(1.0f, static_cast<float>(bv - iv));
       const glm::vec4* p = global + static_cast<std::size_t>(iv + 1) * stride + static_cast<std::size_t>(iu + 1);
       const glm::vec4 c = (p[0] * (1.0f - au) + p[1] * au) * (1.0f - av) + (p[stride] * (1.0f - au) + p[stride + 1] * au) * av;
       out[x] = c + (1.0f - c.a) * background;

@@ -54,6 +54,7 @@ struct ObjectSpec {
   glm::vec3 color{0.9f};                              // surface colour (default: the scene's iso colour)
   glm::vec3 contour_color{0.0f};
   float contour_exponent = 4.0f;                      // 000 §4.4: at most 8 with quantised gradients
+  bool range_from_transfer_function = false;          // the scene-derived object: the TF's opacity support
 };
 
 // Voxels with dot(normal, p) > offset (p in world units) are clipped.
@@ -96,6 +97,8 @@ struct ShearWarpCounters {
   double tables_ms = 0.0;  // the last frame's LUT and shading-table build
 };
 
+struct ObjectState;  // shear_warp.cpp
+
 class ShearWarpRenderer final : public Renderer {
  public:
   explicit ShearWarpRenderer(const ShearWarpOptions& options);
@@ -122,8 +125,10 @@ class ShearWarpRenderer final : public Renderer {
   const RenderList& render_list(std::size_t object, int axis) const;
 
  private:
-  void extract_active();
   struct State;
+  struct Extracted;
+  Extracted extract_volume(const Volume& volume, const std::vector<ObjectState>* settings, const std::string& what) const;
+  void show(Extracted fresh);
   std::unique_ptr<State> state_;
   ShearWarpOptions options_;
   ShearWarpCounters counters_;

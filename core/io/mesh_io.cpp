@@ -27,6 +27,7 @@ namespace {
 
 namespace fs = std::filesystem;
 using detail::fail;
+using detail::printable;
 
 constexpr std::int64_t kMaxVertices = std::numeric_limits<int>::max();
 constexpr std::size_t kMaxTriangles = std::numeric_limits<int>::max();
@@ -40,16 +41,6 @@ template <class... Args>
   throw InputError(out.str());
 }
 
-// File text may be garbage; quote it only when it is printable and short.
-std::string printable(std::string_view text) {
-  for (char c : text) {
-    if (!std::isprint(static_cast<unsigned char>(c))) return "(unprintable)";
-  }
-  // Appending, not "\"" + std::string(...): GCC 12 reports a false -Wrestrict for that at -O2.
-  std::string out = "\"";
-  out.append(text.substr(0, 60)).append(text.size() > 60 ? "...\"" : "\"");
-  return out;
-}
 
 bool equals_ignoring_case(std::string_view a, std::string_view b) {
   return a.size() == b.size() && std::equal(a.begin(), a.end(), b.begin(), [](char x, char y) {

@@ -109,6 +109,10 @@ class LineReader {
   std::uint64_t offset_ = 0;
 };
 
+// File text may be garbage: `text` quoted when it is printable (cut at 60 characters), else
+// "(unprintable)". For error messages.
+std::string printable(std::string_view text);
+
 // The format readers and writers, dispatched by volume_io.cpp. Each takes an existing file.
 Volume read_nifti(const std::filesystem::path& path);
 Volume read_nrrd(const std::filesystem::path& path);

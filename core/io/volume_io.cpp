@@ -25,6 +25,16 @@ namespace detail {
 
 namespace fs = std::filesystem;
 
+std::string printable(std::string_view text) {
+  for (char c : text) {
+    if (!std::isprint(static_cast<unsigned char>(c))) return "(unprintable)";
+  }
+  // Appending, not "\"" + std::string(...): GCC 12 reports a false -Wrestrict for that at -O2.
+  std::string out = "\"";
+  out.append(text.substr(0, 60)).append(text.size() > 60 ? "...\"" : "\"");
+  return out;
+}
+
 std::string_view to_string(FileType type) {
   switch (type) {
     case FileType::kUint8: return "uint8";

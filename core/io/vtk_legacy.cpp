@@ -26,16 +26,6 @@ std::optional<FileType> vtk_type(std::string_view name) {
   return std::nullopt;
 }
 
-std::string printable(std::string_view text) {
-  for (char c : text) {
-    if (!std::isprint(static_cast<unsigned char>(c))) return "(unprintable)";
-  }
-  // Appending, not "\"" + std::string(...): GCC 12 reports a false -Wrestrict for that at -O2.
-  std::string out = "\"";
-  out.append(text.substr(0, 60)).append(text.size() > 60 ? "...\"" : "\"");
-  return out;
-}
-
 // The next line that is not blank, split into tokens; empty at the end of the file.
 std::vector<std::string> next_tokens(LineReader& lines) {
   std::string line;

@@ -22,6 +22,7 @@
 #include <zlib.h>
 
 #include "core/errors.h"
+#include "tests/support/files.h"
 
 namespace hvr::io {
 namespace {
@@ -29,20 +30,8 @@ namespace {
 namespace fs = std::filesystem;
 using testing::HasSubstr;
 
-// A fresh folder per test, so tests never see each other's files.
-fs::path test_dir() {
-  const auto* info = testing::UnitTest::GetInstance()->current_test_info();
-  const fs::path dir = fs::path(HVR_TEST_TMP) / "io" / (std::string(info->test_suite_name()) + "." + info->name());
-  fs::remove_all(dir);
-  fs::create_directories(dir);
-  return dir;
-}
-
-void write_file(const fs::path& path, const std::string& bytes) {
-  std::ofstream out(path, std::ios::binary | std::ios::trunc);
-  out.write(bytes.data(), static_cast<std::streamsize>(bytes.size()));
-  ASSERT_TRUE(out.good()) << path;
-}
+fs::path test_dir() { return test::fresh_test_dir("io"); }
+using test::write_file;
 
 std::string read_file(const fs::path& path) {
   std::ifstream in(path, std::ios::binary);

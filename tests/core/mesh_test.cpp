@@ -26,6 +26,7 @@
 #include <gtest/gtest.h>
 
 #include "core/errors.h"
+#include "tests/support/files.h"
 
 namespace hvr {
 namespace {
@@ -34,20 +35,8 @@ namespace fs = std::filesystem;
 using testing::HasSubstr;
 using testing::StartsWith;
 
-// A fresh folder per test, so tests never see each other's files.
-fs::path test_dir() {
-  const auto* info = testing::UnitTest::GetInstance()->current_test_info();
-  const fs::path dir = fs::path(HVR_TEST_TMP) / "mesh" / (std::string(info->test_suite_name()) + "." + info->name());
-  fs::remove_all(dir);
-  fs::create_directories(dir);
-  return dir;
-}
-
-void write_file(const fs::path& path, const std::string& bytes) {
-  std::ofstream out(path, std::ios::binary | std::ios::trunc);
-  out.write(bytes.data(), static_cast<std::streamsize>(bytes.size()));
-  ASSERT_TRUE(out.good()) << path;
-}
+fs::path test_dir() { return test::fresh_test_dir("mesh"); }
+using test::write_file;
 
 // Runs `f`, which must throw InputError, and returns the message ("" after a test failure).
 std::string input_error(const std::function<void()>& f) {

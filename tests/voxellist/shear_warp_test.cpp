@@ -607,6 +607,74 @@ TEST(ShearWarp, ClipMeshEqualsTheAnalyticClip) {
   EXPECT_THROW(bad.prepare(scene), InputError);
 }
 
+// Review findings, each a scene that used to go wrong.
+// An iso object whose inside reaches the volume's faces: a ray entering through a face meets no
+// drawn surface voxel, so direction-cluster culling must stay off (the image is the unculled one).
+TEST(ShearWarp, ClusterCullingStaysExactWhenTheInsideTouchesTheBox) {
+  Volume v(glm::ivec3(40), ScalarType::kFloat32, glm::dvec3(2.0 / 39.0), glm::dvec3(-1.0));
+  for (int k = 0; k < 40; ++k)
+    for (int j = 0; j < 40; ++j)
+      for (int i = 0; i < 40; ++i) {
+        const glm::dvec3 p = v.origin() + glm::dvec3(i, j, k) * v.spacing();
+        v.set_value(v.index(i, j, k), glm::length(p - glm::dvec3(0.1, -0.05, 0.0)) < 0.55 ? 0.0 : 1.0);  // a cavity
+      }
+  Scene scene = test::scene_for(std::move(v), 64, 64);
+  scene.window = ValueWindow{0.0, 1.0};
+  scene.mode = Mode::kIso;
+  scene.iso_value = 0.5f;
+  scene.shading.enabled = true;
+  scene.shading.light_direction_view = glm::normalize(glm::vec3(0.4f, -0.3f, -1.0f));
+  for (const double azimuth : {20.0, 200.0}) {
+    scene.camera.azimuth_deg = azimuth;
+    scene.camera.elevation_deg = 25.0;
+    EXPECT_TRUE(test::bit_identical(shear_warp(scene).image, shear_warp(scene, {{"optimize", false}}).image)) << azimuth;
+  }
+}
+
+// Two-level rendering: a transparent voxel neither opens a segment nor takes a surface's place,
+// so the optimiser, which removes such voxels, leaves the image unchanged.
+TEST(ShearWarp, OptimiserLeavesTwoLevelImagesUnchanged) {
+  const Scene scene = phantom("shepp-logan", 48, 64, {{"transfer_function", kSheppTf}});
+  const nlohmann::json fade = {{"points", {{0, 0, 0, 0, 0}, {0.3, 0, 0, 0, 0}, {0.35, 1, 0.5, 0.2, 0.8}, {1, 1, 1, 1, 1}}}};
+  const nlohmann::json objects = {{"objects", {{{"labels", {1, 2}}, {"composite", "surface"}, {"transfer_function", fade}},
+                                               {{"labels", {3, 4, 5, 6, 7, 8, 9, 10}}, {"composite", "mip"}}}},
+                                  {"clip_planes", {{{"normal", {0, 1, 0}}, {"offset", 0.3}}}}};
+  nlohmann::json off = objects;
+  off["optimize"] = false;
+  EXPECT_TRUE(test::bit_identical(shear_warp(scene, objects).image, shear_warp(scene, off).image));
+}
+
+// A failing switch (a missing file) leaves the renderer on its current volume.
+TEST(ShearWarp, FailedVolumeSwitchChangesNothing) {
+  const Scene scene = phantom("shepp-logan", 32, 32, {{"transfer_function", kSheppTf}});
+  ShearWarpRenderer r(options_from({{"series", {HVR_TEST_TMP "/voxellist/absent.nrrd"}}}));
+  r.prepare(scene);
+  FrameStats stats;
+  const Image before = r.render(scene.view(), stats);
+  EXPECT_THROW(r.select_volume(1), InputError);
+  EXPECT_TRUE(test::bit_identical(before, r.render(scene.view(), stats)));
+  r.select_volume(0);
+  EXPECT_TRUE(test::bit_identical(before, r.render(scene.view(), stats)));
+}
+
+// The scene-derived object keeps the transfer function's opacity support; a function visible
+// beyond it brings those voxels back (one more extraction), a narrower one does not.
+TEST(ShearWarp, WiderTransferFunctionReExtractsTheDefaultObject) {
+  Scene scene = phantom("shepp-logan", 48, 64, {{"transfer_function", {{"points", {{0, 0, 0, 0, 0}, {0.45, 0, 0, 0, 0},
+                                                                                    {0.5, 1, 1, 1, 0.5}, {1, 1, 1, 1, 0.5}}}}}});
+  ShearWarpRenderer r(options_from({}));
+  r.prepare(scene);
+  FrameStats stats;
+  (void)r.render(scene.view(), stats);
+  const TransferFunction wide({{0.0, glm::dvec4(0.0)}, {0.1, glm::dvec4(0.0)}, {0.2, glm::dvec4(0.9, 0.6, 0.3, 0.2)},
+                               {1.0, glm::dvec4(1.0, 1.0, 1.0, 0.5)}});
+  r.set_transfer_function(0, wide);
+  const Image widened = r.render(scene.view(), stats);
+  EXPECT_EQ(r.counters().extractions, 2);
+  scene.transfer_function = wide;
+  EXPECT_TRUE(test::bit_identical(widened, shear_warp(scene).image));
+}
+
 TEST(ShearWarp, BadOptionsAndScenesAreInputErrors) {
   Scene scene = phantom("sphere", 24, 32);
   EXPECT_THROW(options_from({{"gradient_bits", 13}}), InputError);
@@ -614,6 +682,7 @@ TEST(ShearWarp, BadOptionsAndScenesAreInputErrors) {
   EXPECT_THROW(options_from({{"objects", {{{"range", {0.6, 0.2}}}}}}), InputError);
   EXPECT_THROW(options_from({{"clip_planes", {{{"normal", {0, 0, 0}}}}}}), InputError);
   EXPECT_THROW(options_from({{"objects", {{{"colour", {1, 0, 0}}}}}}), InputError);  // unknown key
+  EXPECT_THROW(options_from({{"objects", {{{"composite", "mip"}, {"clipped", {{"opacity", 0.3}}}}}}}), InputError);
   {
     ShearWarpRenderer r(options_from({{"objects", {{{"labels", {1}}}}}}));
     EXPECT_THROW(r.prepare(scene), InputError);  // labels without a label volume
