@@ -22,6 +22,7 @@
 #include <zlib.h>
 
 #include "core/errors.h"
+#include "tests/support/expect.h"
 #include "tests/support/files.h"
 
 namespace hvr::io {
@@ -66,25 +67,8 @@ std::string gzip(const std::string& data) {
   return out;
 }
 
-// Runs `f`, which must throw InputError, and returns the message ("" after a test failure).
-std::string input_error(const std::function<void()>& f) {
-  try {
-    f();
-  } catch (const InputError& e) {
-    return e.what();
-  } catch (const std::exception& e) {
-    ADD_FAILURE() << "expected InputError, got another exception: " << e.what();
-    return "";
-  }
-  ADD_FAILURE() << "expected InputError, nothing was thrown";
-  return "";
-}
-
-// A fixed memory budget for a test, so that what is refused does not depend on the machine.
-struct ScopedBudget {
-  explicit ScopedBudget(std::uint64_t bytes) { hvr::set_memory_budget(bytes); }
-  ~ScopedBudget() { hvr::set_memory_budget(0); }
-};
+using test::input_error;
+using test::ScopedBudget;
 
 // read_volume(path) must fail with one line that starts with the file's name (or its sidecar's,
 // which extends it) and holds `phrase`.

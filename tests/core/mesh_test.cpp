@@ -26,6 +26,7 @@
 #include <gtest/gtest.h>
 
 #include "core/errors.h"
+#include "tests/support/expect.h"
 #include "tests/support/files.h"
 
 namespace hvr {
@@ -38,25 +39,8 @@ using testing::StartsWith;
 fs::path test_dir() { return test::fresh_test_dir("mesh"); }
 using test::write_file;
 
-// Runs `f`, which must throw InputError, and returns the message ("" after a test failure).
-std::string input_error(const std::function<void()>& f) {
-  try {
-    f();
-  } catch (const InputError& e) {
-    return e.what();
-  } catch (const std::exception& e) {
-    ADD_FAILURE() << "expected InputError, got another exception: " << e.what();
-    return "";
-  }
-  ADD_FAILURE() << "expected InputError, nothing was thrown";
-  return "";
-}
-
-// A fixed memory budget for a test, so that what is refused does not depend on the machine.
-struct ScopedBudget {
-  explicit ScopedBudget(std::uint64_t bytes) { set_memory_budget(bytes); }
-  ~ScopedBudget() { set_memory_budget(0); }
-};
+using test::input_error;
+using test::ScopedBudget;
 
 std::string text_of(double v) {
   char buffer[64];
