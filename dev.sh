@@ -49,35 +49,22 @@ clang_build() {
         -DCMAKE_CXX_FLAGS="$sanitizers" -DCMAKE_EXE_LINKER_FLAGS="$sanitizers" "$@" >/dev/null
 }
 
-# The output ctest recorded for test $2 in build folder $1 at its last run.
-test_output() {
-  awk -v want="Testing: $2" '/^[0-9]+\/[0-9]+ Testing: / { on = (substr($0, index($0, "Testing: ")) == want) }
-       on && /<end of output>/ { on = 0 } on' "$1/Testing/Temporary/LastTest.log"
-}
-
 # The suites that run under the sanitizers: core, I/O, raycast, the fuzz replays and the command
 # line; the GL suites too (llvmpipe), with Mesa's own allocations suppressed (tests/lsan.supp).
 sanitize() {
   clang_build build-asan -DHVR_WERROR=OFF
   cmake --build build-asan -j "$(nproc)"
-  export ASAN_OPTIONS="detect_leaks=1:abort_on_error=1:strict_string_checks=1"
+  # intercept_tls_get_addr=0: clang 14's runtime finds each dynamic-TLS block of a dlopen()ed
+  # library (Mesa's) by guessing from the address __tls_get_addr returns; when an ordinary block
+  # happens to sit 16 bytes past a page boundary it reads a glibc-2.19 header that is not there,
+  # records a range like 0x2da6-0x1800003ea8, and LeakSanitizer's tracer faults scanning it at exit
+  # ("Tracer caught signal 11"; google/sanitizers#1322, fixed in LLVM 17). Without the
+  # interception dynamic TLS is not scanned; it belongs to Mesa alone, whose allocations
+  # tests/lsan.supp suppresses anyway. docs/reliability.md has more.
+  export ASAN_OPTIONS="detect_leaks=1:abort_on_error=1:strict_string_checks=1:intercept_tls_get_addr=0"
   export LSAN_OPTIONS="suppressions=$PWD/tests/lsan.supp:print_suppressions=0"
   export UBSAN_OPTIONS="print_stacktrace=1:halt_on_error=1"
-  ctest --test-dir build-asan --output-on-failure -j "$(nproc)" && return 0
-  # LeakSanitizer's own stop-the-world tracer sometimes crashes at process exit on a loaded machine
-  # ("Tracer caught signal 11", google/sanitizers#1353) after the test itself has passed. Such a
-  # failure says nothing about the code, so those tests, and only those, run once more; any other
-  # failure fails the run at once.
-  local name output
-  while IFS=: read -r _ name; do
-    output=$(test_output build-asan "$name")
-    if ! grep -q "Tracer caught signal" <<<"$output" || grep -q "\[  FAILED  \]" <<<"$output"; then
-      echo "dev.sh sanitize: $name failed" >&2
-      return 1
-    fi
-  done < build-asan/Testing/Temporary/LastTestsFailed.log
-  echo "dev.sh sanitize: only LeakSanitizer's tracer crashed at exit; running those tests once more" >&2
-  ctest --test-dir build-asan --output-on-failure --rerun-failed
+  ctest --test-dir build-asan --output-on-failure -j "$(nproc)"
 }
 
 # Each libFuzzer target for $1 seconds (default 60), from its seeds and its checked-in corpus;
