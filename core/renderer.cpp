@@ -18,6 +18,7 @@ namespace {
 struct Entry {
   std::string help;
   RendererFactory factory;
+  bool renders_meshes = false;
 };
 std::map<std::string, Entry, std::less<>>& registry() {
   static std::map<std::string, Entry, std::less<>> r;
@@ -29,9 +30,16 @@ std::mutex& registry_mutex() {
 }
 }  // namespace
 
-void register_method(std::string name, std::string help, RendererFactory factory) {
+void register_method(std::string name, std::string help, RendererFactory factory, bool renders_meshes) {
   std::lock_guard lock(registry_mutex());
-  registry()[std::move(name)] = Entry{std::move(help), std::move(factory)};
+  registry()[std::move(name)] = Entry{std::move(help), std::move(factory), renders_meshes};
+}
+
+bool method_renders_meshes(std::string_view method) {
+  std::lock_guard lock(registry_mutex());
+  auto it = registry().find(method);
+  if (it == registry().end()) throw InputError("unknown method \"" + std::string(method) + "\"");
+  return it->second.renders_meshes;
 }
 
 std::vector<std::string> registered_methods() {

@@ -48,8 +48,11 @@ using RendererFactory = std::function<std::unique_ptr<Renderer>(const MethodOpti
 
 // Registers a method under its stable name (DESIGN.md's table). Each module has a
 // register_methods() that app/ and the tests call once.
-void register_method(std::string name, std::string help, RendererFactory factory);
+// `renders_meshes`: the method draws a scene's tetrahedral mesh, not its volume (tet-*).
+void register_method(std::string name, std::string help, RendererFactory factory, bool renders_meshes = false);
 std::vector<std::string> registered_methods();
+// Whether the method draws meshes; InputError for an unknown method, as make_renderer.
+bool method_renders_meshes(std::string_view method);
 std::string method_help(std::string_view method);
 // Throws InputError naming `method.name` in options.file for an unknown method, and whatever
 // the factory throws for a bad option.

@@ -6,8 +6,10 @@
 #include <sstream>
 
 #include "core/errors.h"
+#include "core/io/tet_mesh_io.h"
 #include "core/io/volume_io.h"
 #include "core/json_reader.h"
+#include "core/phantoms/tet_phantoms.h"
 
 namespace hvr {
 
@@ -82,6 +84,55 @@ void read_volume_section(Scene& scene, JsonReader volume, const std::filesystem:
   volume.finish();
 }
 
+// "mesh": {"file": PATH, "array": NAME} or {"phantom": NAME, "size", "split", "points", "seed",
+// "field"}, and "range" as for volumes.
+void read_mesh_section(Scene& scene, JsonReader mesh, const std::filesystem::path& base) {
+  const bool has_file = mesh.has("file"), has_phantom = mesh.has("phantom");
+  if (has_file == has_phantom) throw InputError(scene.file + ": mesh: give exactly one of \"file\" or \"phantom\"");
+  std::optional<ValueWindow> window;
+  if (has_file) {
+    std::filesystem::path path = mesh.string("file", "");
+    if (path.is_relative()) path = base / path;
+    const std::string array = mesh.string("array", "");
+    auto m = std::make_shared<TetMesh>(io::read_tet_mesh(path, &scene.mesh_report, array));
+    const ValueRange range = value_range(*m);
+    window = ValueWindow{range.min, range.max};
+    scene.volume_name = path.filename().string();
+    scene.mesh = std::move(m);
+  } else {
+    const std::string name = mesh.string("phantom", "");
+    phantoms::TetPhantomParams params;
+    params.size = mesh.integer("size", params.size, 2, 257);
+    params.split = mesh.integer("split", params.split, 5, 6);
+    params.points = mesh.integer("points", params.points, 4, 10'000'000);
+    params.seed = static_cast<std::uint64_t>(mesh.integer("seed", 1, 0, 2'000'000'000));
+    params.field = mesh.string("field", params.field);
+    auto ph = phantoms::make_tet_phantom(name, params, scene.file + ": mesh.phantom");
+    window = ph.window;
+    scene.volume_name = name;
+    scene.analytic = ph.field;
+    scene.mesh_report.cells_read = ph.mesh.tets.size();
+    scene.mesh = std::make_shared<TetMesh>(std::move(ph.mesh));
+  }
+  if (mesh.has("range")) {
+    const auto r = read_vector<2>(mesh, "range", glm::dvec2(0.0));
+    if (!(r.y > r.x)) mesh.fail("range", "needs low < high");
+    window = ValueWindow{r.x, r.y};
+  }
+  if (!std::isfinite(window->hi - window->lo))
+    mesh.fail(has_file ? "file" : "phantom", "the value range is too wide to normalise (its width overflows a double)");
+  scene.window = *window;
+  mesh.finish();
+}
+
+// The side of a cube holding six cells of the mesh's mean volume: the grid spacing for a cube
+// grid split into six tetrahedra, so one reference length means the same on both.
+double mesh_reference_length(const TetMesh& mesh) {
+  double total = 0.0;
+  for (std::size_t c = 0; c < mesh.tets.size(); ++c) total += std::abs(signed_volume(mesh, c));
+  return std::cbrt(6.0 * total / static_cast<double>(mesh.tets.size()));
+}
+
 }  // namespace
 
 TransferFunction read_transfer_function(JsonReader& tf) {
@@ -110,8 +161,26 @@ glm::vec3 light_to_world(const View& view, const Shading& shading) {
   return -glm::normalize(travel);
 }
 
+void Scene::domain(glm::dvec3& lo, glm::dvec3& hi) const {
+  if (mesh) {
+    bounds(*mesh, lo, hi);
+  } else {
+    lo = volume->world_min();
+    hi = volume->world_max();
+  }
+}
+
 View Scene::view() const {
-  return make_view(camera, volume->world_min(), volume->world_max(), width, height);
+  glm::dvec3 lo, hi;
+  domain(lo, hi);
+  return make_view(camera, lo, hi, width, height);
+}
+
+void require_input(const Scene& scene, std::string_view method, bool renders_meshes) {
+  if (renders_meshes && !scene.mesh)
+    throw InputError(scene.file + ": method " + std::string(method) + " renders tetrahedral meshes, and the scene has a volume (give \"mesh\")");
+  if (!renders_meshes && !scene.volume)
+    throw InputError(scene.file + ": method " + std::string(method) + " renders volumes, and the scene has a mesh (give \"volume\")");
 }
 
 nlohmann::json default_scene_json(int size) {
@@ -135,12 +204,16 @@ Scene parse_scene(const nlohmann::json& doc, const std::string& file, const std:
   Scene scene;
   scene.file = file;
   JsonReader root(doc, file, "");
-  if (!root.has("volume")) throw InputError(file + ": volume: required (\"file\" or \"phantom\")");
-  read_volume_section(scene, root.object("volume"), base);
+  const bool has_volume = root.has("volume"), has_mesh = root.has("mesh");
+  if (!has_volume && !has_mesh) throw InputError(file + ": volume: required (\"file\" or \"phantom\"), or mesh for an unstructured grid");
+  if (has_volume && has_mesh) throw InputError(file + ": give one of volume and mesh, not both");
+  if (has_volume) read_volume_section(scene, root.object("volume"), base);
+  else read_mesh_section(scene, root.object("mesh"), base);
 
   auto tf = root.object("transfer_function");
   scene.transfer_function = read_transfer_function(tf);
-  scene.reference_length = tf.number("reference_length", scene.volume->min_spacing(), 1e-12, 1e12);
+  scene.reference_length = tf.number(
+      "reference_length", scene.volume ? scene.volume->min_spacing() : mesh_reference_length(*scene.mesh), 1e-12, 1e12);
   if (!(scene.reference_length > 0.0)) tf.fail("reference_length", "must be positive");
   tf.finish();
 

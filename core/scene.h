@@ -12,6 +12,7 @@
 
 #include "core/camera.h"
 #include "core/phantoms/phantoms.h"
+#include "core/tet_mesh.h"
 #include "core/transfer_function.h"
 #include "core/volume.h"
 
@@ -30,13 +31,17 @@ struct Shading {
 
 struct Scene {
   std::string file = "<built-in>";               // for messages
+  // Exactly one of volume and mesh is set: a scene renders a regular grid or an unstructured one.
   std::shared_ptr<const Volume> volume;
+  std::shared_ptr<const TetMesh> mesh;
+  TetMeshReport mesh_report;                      // what reading and cleaning the mesh found
   std::shared_ptr<const Volume> labels;           // optional
-  std::shared_ptr<const phantoms::AnalyticField> analytic;  // phantoms only
-  std::string volume_name;                        // file name or phantom name
+  std::shared_ptr<const phantoms::AnalyticField> analytic;  // phantoms only (volume or mesh)
+  std::string volume_name;                        // file name or phantom name (volume or mesh)
   ValueWindow window;                             // scalar normalisation
   TransferFunction transfer_function;
-  double reference_length = 1.0;                  // world units; default: smallest spacing
+  double reference_length = 1.0;                  // world units; default: smallest spacing, or for a
+                                                  // mesh the side of a cube of six mean cells' volume
   Mode mode = Mode::kDvr;
   float iso_value = 0.5f;                         // normalised
   glm::vec3 iso_color{0.9f, 0.9f, 0.9f};
@@ -47,8 +52,14 @@ struct Scene {
   std::string method_name = "raycast";
   nlohmann::json method_options = nlohmann::json::object();  // the method object less "name"
 
-  View view() const;  // the camera placed around the volume's domain
+  View view() const;  // the camera placed around the volume's domain (or the mesh's bounds)
+  // The domain box: the volume's voxel-centre box, or the mesh's bounds.
+  void domain(glm::dvec3& lo, glm::dvec3& hi) const;
 };
+
+// InputError "<scene file>: method NAME renders volumes, and the scene has a mesh" (or the other
+// way round) unless `renders_meshes` matches what the scene holds.
+void require_input(const Scene& scene, std::string_view method, bool renders_meshes);
 
 // Reads a scene file; `overrides` are --set assignments applied before validation.
 // Relative volume paths are resolved against the scene file's folder.

@@ -74,6 +74,45 @@ TEST(Scene, RejectsEachBadInputNamingTheKey) {
   EXPECT_THAT(error_of(R"({"volume": {"file": "does-not-exist.nrrd"}})"), HasSubstr("does-not-exist.nrrd"));
 }
 
+// A scene holds a mesh instead of a volume: the view frames the mesh, the reference length is the
+// cube side of six mean cells, and each kind of method refuses the other kind of scene.
+TEST(Scene, MeshScenesFrameTheMeshAndNameTheirErrors) {
+  const Scene s = parse_scene(
+      nlohmann::json::parse(R"({"mesh": {"phantom": "structured", "size": 5, "split": 6, "field": "linear"}})"),
+      "scene.json", ".");
+  ASSERT_TRUE(s.mesh != nullptr);
+  EXPECT_TRUE(s.volume == nullptr);
+  EXPECT_EQ(s.mesh->tets.size(), 6u * 4 * 4 * 4);
+  // Six tetrahedra per cube of side 0.5: the reference length is the grid spacing, to rounding.
+  EXPECT_NEAR(s.reference_length, 0.5, 1e-12);
+  EXPECT_DOUBLE_EQ(s.window.lo, -6.0);  // the linear field's nominal range
+  EXPECT_DOUBLE_EQ(s.window.hi, 6.0);
+  glm::dvec3 lo, hi;
+  s.domain(lo, hi);
+  EXPECT_EQ(lo, glm::dvec3(-1.0));
+  EXPECT_EQ(hi, glm::dvec3(1.0));
+  EXPECT_THROW(require_input(s, "raycast", false), InputError);
+  EXPECT_NO_THROW(require_input(s, "tet-raycast", true));
+  try {
+    require_input(s, "raycast", false);
+  } catch (const InputError& e) {
+    EXPECT_THAT(e.what(), HasSubstr("scene.json: method raycast renders volumes, and the scene has a mesh"));
+  }
+  const Scene v = parse_scene(nlohmann::json::parse(R"({"volume": {"phantom": "blob", "size": 9}})"), "scene.json", ".");
+  EXPECT_THROW(require_input(v, "tet-slice", true), InputError);
+
+  EXPECT_THAT(error_of(R"({"volume": {"phantom": "blob"}, "mesh": {"phantom": "structured"}})"),
+              HasSubstr("scene.json: give one of volume and mesh, not both"));
+  EXPECT_THAT(error_of(R"({"mesh": {"phantom": "structured", "file": "a.vtk"}})"),
+              HasSubstr("scene.json: mesh: give exactly one of"));
+  EXPECT_THAT(error_of(R"({"mesh": {"phantom": "structured", "split": 4}})"),
+              HasSubstr("scene.json: mesh.split: 4 is outside [5, 6]"));
+  EXPECT_THAT(error_of(R"({"mesh": {"phantom": "structured", "sise": 4}})"),
+              HasSubstr("scene.json: mesh: unknown key \"sise\""));
+  EXPECT_THAT(error_of(R"({"mesh": {"phantom": "cube"}})"), HasSubstr("scene.json: mesh.phantom"));
+  EXPECT_THAT(error_of(R"({"mesh": {"file": "does-not-exist.vtk"}})"), HasSubstr("does-not-exist.vtk"));
+}
+
 TEST(Scene, MethodOptionsAreValidatedByTheMethod) {
   raycast::register_methods();
   MethodOptions o;
