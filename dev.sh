@@ -11,7 +11,7 @@ packages=(cmake g++ make pkg-config
           libopenimageio-dev libniftiio-dev libnifti2-dev libznz-dev zlib1g-dev
           libgtest-dev libgmock-dev libbenchmark-dev
           libegl-dev libgl-dev libegl-mesa0 libgl1-mesa-dri
-          libvolpack1-dev)
+          libvolpack1-dev libtet1.5-dev libpugixml-dev)
 # Installed when the distribution still has it (Mesa 25.1 dropped OSMesa); hvr opens it at run time.
 optional_packages=(libosmesa6)
 
@@ -72,7 +72,7 @@ sanitize() {
 fuzz() {
   local seconds=${1:-60}
   clang_build build-fuzz -DHVR_FUZZ=ON
-  local targets=(nifti nrrd vtk raw scene mesh)
+  local targets=(nifti nrrd vtk raw scene mesh tetmesh)
   cmake --build build-fuzz -j "$(nproc)" --target hvr_fuzz_seeds "${targets[@]/#/fuzz_}"
   ./build-fuzz/tests/fuzz/hvr_fuzz_seeds build-fuzz/seeds
   mkdir -p build-fuzz/artifacts

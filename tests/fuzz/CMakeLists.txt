@@ -1,7 +1,7 @@
 # Fuzz targets for every parser of outside input. Each target's code is also built as a replay
 # test (any compiler) over its checked-in corpus in corpus/<target>/, so a fixed crash stays
 # fixed. With HVR_FUZZ=ON and clang, fuzz_<target> are libFuzzer binaries (dev.sh fuzz).
-set(fuzz_targets nifti nrrd vtk raw scene mesh)
+set(fuzz_targets nifti nrrd vtk raw scene mesh tetmesh)
 function(hvr_fuzz_sources out target)
   if(target STREQUAL "raw")
     set(${out} raw_fuzz.cpp PARENT_SCOPE)
@@ -9,6 +9,8 @@ function(hvr_fuzz_sources out target)
     set(${out} scene_fuzz.cpp PARENT_SCOPE)
   elseif(target STREQUAL "mesh")
     set(${out} mesh_fuzz.cpp PARENT_SCOPE)
+  elseif(target STREQUAL "tetmesh")
+    set(${out} tetmesh_fuzz.cpp PARENT_SCOPE)
   else()
     set(${out} volume_fuzz.cpp PARENT_SCOPE)
   endif()
