@@ -10,6 +10,7 @@
 
 #include "core/errors.h"
 #include "core/json_reader.h"
+#include "raycast/tet_raycaster.h"
 
 namespace hvr::raycast {
 
@@ -229,6 +230,7 @@ StructuredRaycaster::StructuredRaycaster(const RaycastOptions& options, bool ana
     : options_(options), analytic_(analytic) {}
 
 void StructuredRaycaster::prepare(const Scene& scene) {
+  require_input(scene, name(), false);
   scene_ = &scene;
   const Volume& volume = *scene.volume;
   origin_ = volume.origin();
@@ -343,6 +345,7 @@ Image StructuredRaycaster::render(const View& view, FrameStats& stats) {
 }
 
 void register_methods() {
+  register_tet_raycast_method();
   static const char* kHelp =
       "  step                  sample spacing in reference lengths (default 0.25, 0.001..16)\n"
       "  early_termination     stop a ray once its opacity reaches this (default 1 = off, 0.5..1)\n"
