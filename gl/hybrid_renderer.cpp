@@ -134,6 +134,7 @@ HybridRenderer::HybridRenderer(const HybridOptions& options)
     : context_(shared_context(options.context)), options_(options) {}
 
 void HybridRenderer::prepare(const Scene& scene) {
+  require_input(scene, name(), false);
   context_->make_current();
   scene_ = &scene;
   const Volume& volume = *scene.volume;

@@ -90,7 +90,14 @@
   X(glDeleteQueries, PFNGLDELETEQUERIESPROC)                                 \
   X(glBeginQuery, PFNGLBEGINQUERYPROC)                                       \
   X(glEndQuery, PFNGLENDQUERYPROC)                                           \
-  X(glGetQueryObjectui64v, PFNGLGETQUERYOBJECTUI64VPROC)
+  X(glGetQueryObjectui64v, PFNGLGETQUERYOBJECTUI64VPROC)                     \
+  X(glStencilFunc, PFNGLSTENCILFUNCPROC)                                     \
+  X(glStencilOp, PFNGLSTENCILOPPROC)                                         \
+  X(glStencilMask, PFNGLSTENCILMASKPROC)                                     \
+  X(glCullFace, PFNGLCULLFACEPROC)                                           \
+  X(glDrawElements, PFNGLDRAWELEMENTSPROC)                                   \
+  X(glClearBufferfv, PFNGLCLEARBUFFERFVPROC)                                 \
+  X(glClearBufferfi, PFNGLCLEARBUFFERFIPROC)
 
 namespace hvr::gl {
 
@@ -189,3 +196,10 @@ void load_functions(GetProcAddress get_proc, const std::string& context_name);
 #define glBeginQuery ::hvr::gl::hvr_glBeginQuery
 #define glEndQuery ::hvr::gl::hvr_glEndQuery
 #define glGetQueryObjectui64v ::hvr::gl::hvr_glGetQueryObjectui64v
+#define glStencilFunc ::hvr::gl::hvr_glStencilFunc
+#define glStencilOp ::hvr::gl::hvr_glStencilOp
+#define glStencilMask ::hvr::gl::hvr_glStencilMask
+#define glCullFace ::hvr::gl::hvr_glCullFace
+#define glDrawElements ::hvr::gl::hvr_glDrawElements
+#define glClearBufferfv ::hvr::gl::hvr_glClearBufferfv
+#define glClearBufferfi ::hvr::gl::hvr_glClearBufferfi

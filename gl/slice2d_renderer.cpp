@@ -54,6 +54,7 @@ std::vector<T> stack_layout(const T* all, glm::ivec3 d, int axis) {
 }  // namespace
 
 void Slice2dRenderer::prepare(const Scene& scene) {
+  require_input(scene, name(), false);
   context_->make_current();
   scene_ = &scene;
   const Volume& volume = *scene.volume;

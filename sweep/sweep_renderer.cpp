@@ -78,6 +78,7 @@ SweepOptions parse_sweep_options(const MethodOptions& options) {
 SweepRenderer::SweepRenderer(const SweepOptions& options) : options_(options) {}
 
 void SweepRenderer::prepare(const Scene& scene) {
+  require_input(scene, name(), false);
   scene_ = &scene;
   const Volume& volume = *scene.volume;
   if (scene.mode == Mode::kMip)
