@@ -49,6 +49,7 @@ TimedRender render_timed(const Scene& scene, const std::string& method, const nl
   options.threads = threads;
   options.gl = gl_backend();
   auto renderer = make_renderer(method, options);
+  require_input(scene, method, method_renders_meshes(method));
   TimedRender out;
   using clock = std::chrono::steady_clock;
   const auto t0 = clock::now();

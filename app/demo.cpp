@@ -142,9 +142,72 @@ void add_demo_command(CLI::App& app) {
       io::write_text_atomic(dir / (c.file + "_table.csv"), rows_to_csv(rows));
       all[c.file] = rows_to_json(rows);
     }
+    // The same phantom as a tetrahedral mesh (the structured mesh phantom sampling Marschner-Lobb
+    // at the grid's points, six tetrahedra per cube), through the tet methods against tet-raycast.
+    struct MeshCase {
+      std::string file, mode;
+      nlohmann::json extra;
+      std::vector<Setting> settings;
+    };
+    const std::vector<MeshCase> mesh_cases = {
+        {"mesh_dvr", "dvr", nlohmann::json::object(),
+         {{"tet-slice step 0.5", "tet-slice", {{"step", 0.5}}},
+          {"tet-slice step 0.25", "tet-slice", {{"step", 0.25}}},
+          {"tet-slice step 0.25 rgba8", "tet-slice", {{"step", 0.25}, {"precision", "rgba8"}}}}},
+        {"mesh_iso", "iso", {{"iso", {{"value", 0.5}}}, {"shading", {{"model", "phong"}}}},
+         {{"tet-iso interpolated weights", "tet-iso", nlohmann::json::object()},
+          {"tet-iso equal weights", "tet-iso", {{"weights", "equal"}}}}},
+    };
+    const int mesh_size = std::min(args->size, 25);  // 6 * 24^3 = 83k tetrahedra at most
+    for (const auto& c : mesh_cases) {
+      nlohmann::json doc = default_scene_json(args->size);
+      doc.erase("volume");
+      doc["mesh"] = {{"phantom", "structured"}, {"size", mesh_size}, {"split", 6}, {"field", "marschner-lobb"}};
+      doc["mode"] = c.mode;
+      doc["image"] = {{"width", args->image}, {"height", args->image}};
+      for (auto it = c.extra.begin(); it != c.extra.end(); ++it) doc[it.key()] = it.value();
+      const Scene scene = parse_scene(doc, "<demo " + c.file + ">", dir);
+      std::cerr << "demo " << c.file << ": reference (tet-raycast) ...\n";
+      const TimedRender ref = render_timed(scene, "tet-raycast", nlohmann::json::object(), args->threads, 1, 0);
+      io::write_image(ref.image, dir / (c.file + "_reference.png"));
+      sheet_images.push_back(downsample(ref.image, std::max(1, args->image / 256)));
+      std::vector<ComparisonRow> rows;
+      bool tile = false;
+      for (std::size_t i = 0; i < c.settings.size(); ++i) {
+        const auto& s = c.settings[i];
+        std::cerr << "demo " << c.file << ": " << s.label << " ...\n";
+        TimedRender r;
+        try {
+          r = render_timed(scene, s.method, s.options, args->threads, args->frames, 2);
+        } catch (const gl::GlError& e) {
+          if (skipped.find(s.method) == std::string::npos) skipped += "- " + s.method + ": " + e.what() + "\n";
+          std::cerr << "demo: skipping " << s.label << ": " << e.what() << "\n";
+          continue;
+        }
+        if (r.image.non_finite_count() != 0) throw RuntimeError("demo: " + s.label + " produced non-finite pixels");
+        ImageError e = compare_images(r.image, ref.image);
+        const std::string stem = c.file + "_" + std::to_string(i);
+        io::write_image(r.image, dir / (stem + ".png"));
+        io::write_image(difference_image(r.image, ref.image), dir / (stem + "_diff_x10.png"));
+        if (!tile && (i == 1 || c.settings.size() <= 2)) {
+          sheet_images.push_back(downsample(r.image, std::max(1, args->image / 256)));
+          tile = true;
+        }
+        rows.push_back({s.label, std::move(r), e});
+      }
+      if (!tile) sheet_images.push_back(Image(sheet_images.back().width(), sheet_images.back().height(), glm::vec4(0.0f)));
+      const std::string table = format_table(rows, "tet-raycast (exact)");
+      std::cout << "\n== " << c.file << " ==\n" << table;
+      markdown += "\n## " + c.file + " (structured mesh phantom " + std::to_string(mesh_size) + "^3 points, " +
+                  std::to_string(scene.mesh->tets.size()) + " tetrahedra)\n\n```\n" + table + "```\n";
+      io::write_text_atomic(dir / (c.file + "_table.csv"), rows_to_csv(rows));
+      all[c.file] = rows_to_json(rows);
+    }
     if (!skipped.empty()) markdown += "\n## Skipped on this machine\n\n" + skipped;
     io::write_image(contact_sheet(sheet_images, 2), dir / "sheet.png");
-    markdown += "\n`sheet.png`: one row per mode (dvr, mip, iso); left the analytic reference, right raycast step 0.25.\n";
+    markdown += "\n`sheet.png`: one row per mode (dvr, mip, iso, mesh dvr, mesh iso); left the reference "
+                "(raycast-analytic; tet-raycast for the mesh), right raycast step 0.25 (tet-slice step 0.25; "
+                "tet-iso).\n";
     io::write_text_atomic(dir / "table.json", all.dump(2) + "\n");
     io::write_text_atomic(dir / "README.md", markdown);
     std::cout << "\nwrote " << (dir / "sheet.png").string() << ", tables and images in " << dir.string() << "\n";

@@ -256,4 +256,43 @@ TEST(Cli, NewMethodsAndScenesRefuseBadInputWithOneLine) {
   }
 }
 
+// Meshes from the command line: a mesh file through info, render with tet-raycast and compare
+// (tet-slice against the exact tet-raycast, when GL is there), and the mismatch errors.
+TEST(Cli, MeshFilesRenderCompareAndRefuseVolumeMethods) {
+  const auto dir = tmp_dir("mesh");
+  const auto vtk = dir / "cube.vtk";
+  // Two tetrahedra would do; a hexahedron split by the reader shows the split is counted.
+  std::ofstream(vtk) << "# vtk DataFile Version 3.0\ncube\nASCII\nDATASET UNSTRUCTURED_GRID\n"
+                        "POINTS 8 float\n-1 -1 -1 1 -1 -1 1 1 -1 -1 1 -1 -1 -1 1 1 -1 1 1 1 1 -1 1 1\n"
+                        "CELLS 1 9\n8 0 1 2 3 4 5 6 7\nCELL_TYPES 1\n12\n"
+                        "POINT_DATA 8\nSCALARS f float 1\nLOOKUP_TABLE default\n0 1 2 3 4 5 6 7\n";
+  const Result info = run("info " + vtk.string(), "mesh-info");
+  ASSERT_EQ(info.code, 0) << info.err;
+  EXPECT_THAT(info.out, HasSubstr("tetrahedra"));
+  EXPECT_THAT(info.out, HasSubstr("range:      0 .. 7"));
+  const auto scene = dir / "mesh.json";
+  std::ofstream(scene) << R"({"mesh": {"file": "cube.vtk"}, "image": {"width": 24, "height": 24},
+                              "camera": {"azimuth": 30, "elevation": 20}, "method": {"name": "tet-raycast"}})";
+  const auto png = dir / "mesh.png";
+  const Result r = run("render " + scene.string() + " -o " + png.string() + " --stats", "mesh-render");
+  ASSERT_EQ(r.code, 0) << r.err;
+  const hvr::Image image = hvr::io::read_image(png);
+  double alpha = 0.0;
+  for (const auto& p : image.pixels()) alpha += p.a;
+  EXPECT_GT(alpha, 10.0);  // the default grey ramp makes the cube visible
+  const Result wrong = run("render " + scene.string() + " --method raycast -o " + png.string(), "mesh-wrong");
+  EXPECT_EQ(wrong.code, 2);
+  EXPECT_EQ(lines(wrong.err), 1) << wrong.err;
+  EXPECT_THAT(wrong.err, HasSubstr("method raycast renders volumes, and the scene has a mesh"));
+  const Result other = run("render --method tet-raycast -o " + png.string(), "mesh-other");
+  EXPECT_EQ(other.code, 2);
+  EXPECT_THAT(other.err, HasSubstr("method tet-raycast renders tetrahedral meshes"));
+  const Result gl = run("info --gl", "mesh-gl");
+  if (gl.code != 0 || gl.out.find("OpenGL") == std::string::npos) return;
+  const Result c = run("compare " + scene.string() + " --frames 1", "mesh-compare");
+  ASSERT_EQ(c.code, 0) << c.err;
+  EXPECT_THAT(c.out, HasSubstr("tet-slice"));
+  EXPECT_THAT(c.out, HasSubstr("errors against: tet-raycast (exact)"));
+}
+
 }  // namespace

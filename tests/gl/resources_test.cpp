@@ -76,6 +76,12 @@ TEST(GlResources, RenderersReleaseEverythingOnEveryPath) {
   const Scene scene = test::phantom_scene("marschner-lobb", 32, 48, {{"shading", {{"model", "phong"}}}});
   Scene mip = scene;
   mip.mode = Mode::kMip;
+  // The mesh methods on a 6-per-cube split of a 9^3 grid: iso for tet-iso, DVR for tet-slice.
+  Scene mesh_iso = parse_scene(nlohmann::json::parse(R"({"mesh": {"phantom": "structured", "size": 9},
+      "mode": "iso", "shading": {"model": "phong"}, "image": {"width": 48, "height": 48}})"), "<test>", ".");
+  Scene mesh_dvr = mesh_iso;
+  mesh_dvr.mode = Mode::kDvr;
+  mesh_dvr.shading.enabled = false;  // tet-slice renders unshaded DVR
   auto cycle = [&] {
     for (const char* method : {"slice3d", "slice2d", "hybrid", "sweep"}) {
       auto r = make_renderer(method, MethodOptions{});
@@ -83,10 +89,21 @@ TEST(GlResources, RenderersReleaseEverythingOnEveryPath) {
       FrameStats stats;
       r->render(scene.view(), stats);
     }
-    // The exception paths: refused in prepare (hybrid, sweep: MIP) after GL objects exist.
+    for (const auto& [method, s] : {std::pair{"tet-iso", &mesh_iso}, std::pair{"tet-slice", &mesh_dvr}}) {
+      auto r = make_renderer(method, MethodOptions{});
+      r->prepare(*s);
+      FrameStats stats;
+      r->render(s->view(), stats);
+    }
+    // The exception paths: refused in prepare (hybrid, sweep: MIP; tet-iso: DVR; tet-slice: iso)
+    // after GL objects exist.
     for (const char* method : {"hybrid", "sweep"}) {
       auto r = make_renderer(method, MethodOptions{});
       EXPECT_THROW(r->prepare(mip), InputError);
+    }
+    for (const auto& [method, s] : {std::pair{"tet-iso", &mesh_dvr}, std::pair{"tet-slice", &mesh_iso}}) {
+      auto r = make_renderer(method, MethodOptions{});
+      EXPECT_THROW(r->prepare(*s), InputError);
     }
   };
   gl::shared_context(gl::ContextKind::kAuto)->make_current();
@@ -99,7 +116,7 @@ TEST(GlResources, RenderersReleaseEverythingOnEveryPath) {
   const LiveObjects objects_after = live_objects();
   EXPECT_EQ(objects_after, objects_before) << "before: " << objects_before << "; after: " << objects_after;
   if (!kAsan) {
-    // Host memory over 20 cycles of 6 renderers: a single leaked 32^3 texture per cycle would be
+    // Host memory over 20 cycles of 10 renderers: a single leaked 32^3 texture per cycle would be
     // 2.5 MiB. Measured growth: under 64 KiB (allocator noise). Gate 1 MiB. (Under ASan the
     // allocator is ASan's and LeakSanitizer does this check at exit instead.)
     const std::size_t heap_after = heap_in_use();
