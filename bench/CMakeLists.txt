@@ -10,3 +10,6 @@ if(VOLPACK_LIBRARY AND VOLPACK_INCLUDE_DIR)
 else()
   message(STATUS "libvolpack not found: hvr_volpack_bench is not built (./dev.sh installs libvolpack1-dev)")
 endif()
+# The VTK tetrahedral peer's hvr side (bench/tet_peer.sh): mesh export for VTK, timed renders, scores.
+add_executable(hvr_tet_peer_tool tet_peer_tool.cpp)
+target_link_libraries(hvr_tet_peer_tool PRIVATE hvr_gl hvr_raycast hvr_core)
