@@ -3,7 +3,8 @@
 find_library(HVR_EGL_LIBRARY EGL REQUIRED)
 find_path(HVR_GL_INCLUDE_DIR GL/glcorearb.h REQUIRED)
 
-set(HVR_SHADERS slice3d.vert slice3d.frag slice2d.frag fillrate.frag cull.frag sweep.vert sweep.frag)
+set(HVR_SHADERS slice3d.vert slice3d.frag slice2d.frag fillrate.frag cull.frag sweep.vert sweep.frag
+    tet_iso.vert tet_iso.frag tet_slice.vert tet_slice.frag tet_slice_ends.vert tet_slice_ends.frag)
 set(embedded ${CMAKE_CURRENT_BINARY_DIR}/embedded_shaders.cpp)
 list(TRANSFORM HVR_SHADERS PREPEND ${PROJECT_SOURCE_DIR}/shaders/ OUTPUT_VARIABLE shader_paths)
 list(JOIN HVR_SHADERS ":" shader_list)  # a ";" would end the shell command
@@ -16,7 +17,8 @@ add_custom_command(
 
 add_library(hvr_gl STATIC loader.cpp debug.cpp context.cpp context_egl.cpp context_osmesa.cpp
             framebuffer.cpp shaders.cpp compositing.cpp bricks.cpp slice3d_renderer.cpp slice2d_renderer.cpp
-            hybrid_renderer.cpp ${embedded})
+            hybrid_renderer.cpp tet_iso_renderer.cpp tet_interval_index.cpp tet_slice_renderer.cpp tet_slice_lists.cpp
+            ${embedded})
 target_include_directories(hvr_gl SYSTEM PUBLIC ${HVR_GL_INCLUDE_DIR})
 # raycast/ only for the hybrid method's ray-casting pass (DESIGN.md).
 target_link_libraries(hvr_gl PUBLIC hvr_core hvr_raycast PRIVATE OpenMP::OpenMP_CXX ${HVR_EGL_LIBRARY} ${CMAKE_DL_LIBS})

@@ -16,6 +16,8 @@
 #include "gl/shaders.h"
 #include "gl/hybrid_renderer.h"
 #include "gl/slice2d_renderer.h"
+#include "gl/tet_iso_renderer.h"
+#include "gl/tet_slice_renderer.h"
 
 namespace hvr::gl {
 
@@ -39,6 +41,7 @@ Slice3dRenderer::Slice3dRenderer(const Slice3dOptions& options)
 
 
 void Slice3dRenderer::prepare(const Scene& scene) {
+  require_input(scene, name(), false);
   context_->make_current();
   scene_ = &scene;
   const Volume& volume = *scene.volume;
@@ -194,6 +197,8 @@ Image Slice3dRenderer::render(const View& view, FrameStats& stats) {
 void register_methods() {
   register_methods_2d();
   register_hybrid_method();
+  register_tet_iso_method();
+  register_tet_slice_method();
   register_method("slice3d",
                   "View-aligned 3D-texture slicing (OpenGL).\n"
                   "  step       slice spacing in reference lengths (default 0.5)\n"
