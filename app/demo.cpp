@@ -2,6 +2,7 @@
 // measured against the analytic ground truth: images, a contact sheet and a table.
 #include <cstdio>
 #include <filesystem>
+#include <optional>
 #include <iostream>
 
 #include "app/commands.h"
@@ -97,6 +98,25 @@ void add_demo_command(CLI::App& app) {
         {"shearwarp 14-bit gradients", "shearwarp", {{"gradient_bits", 14}}},
     };
     std::string skipped;  // methods this machine cannot run (no GL context), said in the README
+    // One setting against its reference: timed, checked for NaN, written with its difference image;
+    // nothing when this machine has no GL context for the method (said in the README).
+    auto run = [&](const Scene& scene, const TimedRender& ref, const Setting& s,
+                   const std::string& stem) -> std::optional<ComparisonRow> {
+      std::cerr << "demo " << stem << ": " << s.label << " ...\n";
+      TimedRender r;
+      try {
+        r = render_timed(scene, s.method, s.options, args->threads, args->frames, 2);
+      } catch (const gl::GlError& e) {
+        if (skipped.find(s.method) == std::string::npos) skipped += "- " + s.method + ": " + e.what() + "\n";
+        std::cerr << "demo: skipping " << s.label << ": " << e.what() << "\n";
+        return std::nullopt;
+      }
+      if (r.image.non_finite_count() != 0) throw RuntimeError("demo: " + s.label + " produced non-finite pixels");
+      ImageError e = compare_images(r.image, ref.image);
+      io::write_image(r.image, dir / (stem + ".png"));
+      io::write_image(difference_image(r.image, ref.image), dir / (stem + "_diff_x10.png"));
+      return ComparisonRow{s.label, std::move(r), e};
+    };
     std::vector<Image> sheet_images;
     nlohmann::json all = nlohmann::json::object();
     std::string markdown = "# hvr demo\n\nMarschner–Lobb " + std::to_string(args->size) + "^3, " +
@@ -118,23 +138,10 @@ void add_demo_command(CLI::App& app) {
         if ((s.method == "hybrid" || s.method == "sweep") && c.mode == "mip") continue;  // dvr and iso only
         if (s.options.contains("normals") && c.mode != "iso") continue;                 // normals are iso's
         if (s.options.contains("gradient_bits") && c.mode != "iso") continue;           // shading's
-        std::cerr << "demo " << c.file << ": " << s.label << " ...\n";
-        TimedRender r;
-        try {
-          r = render_timed(scene, s.method, s.options, args->threads, args->frames, 2);
-        } catch (const gl::GlError& e) {
-          if (skipped.find(s.method) == std::string::npos) skipped += "- " + s.method + ": " + e.what() + "\n";
-          std::cerr << "demo: skipping " << s.label << ": " << e.what() << "\n";
-          continue;
-        }
-        if (r.image.non_finite_count() != 0)
-          throw RuntimeError("demo: " + s.label + " produced non-finite pixels");
-        ImageError e = compare_images(r.image, ref.image);
-        const std::string stem = c.file + "_" + std::to_string(i);
-        io::write_image(r.image, dir / (stem + ".png"));
-        io::write_image(difference_image(r.image, ref.image), dir / (stem + "_diff_x10.png"));
-        if (i == 2) sheet_images.push_back(downsample(r.image, std::max(1, args->image / 256)));
-        rows.push_back({s.label, std::move(r), e});
+        std::optional<ComparisonRow> row = run(scene, ref, s, c.file + "_" + std::to_string(i));
+        if (!row) continue;
+        if (i == 2) sheet_images.push_back(downsample(row->result.image, std::max(1, args->image / 256)));
+        rows.push_back(std::move(*row));
       }
       const std::string table = format_table(rows, "raycast-analytic step 0.05");
       std::cout << "\n== " << c.file << " ==\n" << table;
@@ -175,25 +182,13 @@ void add_demo_command(CLI::App& app) {
       bool tile = false;
       for (std::size_t i = 0; i < c.settings.size(); ++i) {
         const auto& s = c.settings[i];
-        std::cerr << "demo " << c.file << ": " << s.label << " ...\n";
-        TimedRender r;
-        try {
-          r = render_timed(scene, s.method, s.options, args->threads, args->frames, 2);
-        } catch (const gl::GlError& e) {
-          if (skipped.find(s.method) == std::string::npos) skipped += "- " + s.method + ": " + e.what() + "\n";
-          std::cerr << "demo: skipping " << s.label << ": " << e.what() << "\n";
-          continue;
-        }
-        if (r.image.non_finite_count() != 0) throw RuntimeError("demo: " + s.label + " produced non-finite pixels");
-        ImageError e = compare_images(r.image, ref.image);
-        const std::string stem = c.file + "_" + std::to_string(i);
-        io::write_image(r.image, dir / (stem + ".png"));
-        io::write_image(difference_image(r.image, ref.image), dir / (stem + "_diff_x10.png"));
+        std::optional<ComparisonRow> row = run(scene, ref, s, c.file + "_" + std::to_string(i));
+        if (!row) continue;
         if (!tile && (i == 1 || c.settings.size() <= 2)) {
-          sheet_images.push_back(downsample(r.image, std::max(1, args->image / 256)));
+          sheet_images.push_back(downsample(row->result.image, std::max(1, args->image / 256)));
           tile = true;
         }
-        rows.push_back({s.label, std::move(r), e});
+        rows.push_back(std::move(*row));
       }
       if (!tile) sheet_images.push_back(Image(sheet_images.back().width(), sheet_images.back().height(), glm::vec4(0.0f)));
       const std::string table = format_table(rows, "tet-raycast (exact)");
