@@ -4,6 +4,8 @@
 
 #include <algorithm>
 #include <ostream>
+#include <string>
+#include <vector>
 
 #include <gtest/gtest.h>
 
@@ -110,17 +112,24 @@ TEST(GlResources, RenderersReleaseEverythingOnEveryPath) {
   for (int i = 0; i < 3; ++i) cycle();  // warm-up: shader caches, driver pools
   gl::shared_context(gl::ContextKind::kAuto)->make_current();
   const LiveObjects objects_before = live_objects();
-  const std::size_t heap_before = heap_in_use();
-  for (int i = 0; i < 20; ++i) cycle();
+  std::vector<std::size_t> heap;  // in use after each cycle
+  for (int i = 0; i < 20; ++i) {
+    cycle();
+    heap.push_back(heap_in_use());
+  }
   gl::shared_context(gl::ContextKind::kAuto)->make_current();
   const LiveObjects objects_after = live_objects();
   EXPECT_EQ(objects_after, objects_before) << "before: " << objects_before << "; after: " << objects_after;
   if (!kAsan) {
-    // Host memory over 20 cycles of 10 renderers: a single leaked 32^3 texture per cycle would be
-    // 2.5 MiB. Measured growth: under 64 KiB (allocator noise). Gate 1 MiB. (Under ASan the
+    // Host memory over the last 10 of 20 cycles of 10 renderers: a leak grows every cycle, and a
+    // single leaked 32^3 texture per cycle would be 1.25 MiB there. Measured: under 64 KiB on an
+    // idle machine. With the mesh methods in the cycle, a loaded CI run once grew 1.5 MiB over the
+    // first cycles after warm-up (Mesa's pools settling under other load) and passed on rerun;
+    // settling stops, a leak does not, so the gate is the second half: 512 KiB. (Under ASan the
     // allocator is ASan's and LeakSanitizer does this check at exit instead.)
-    const std::size_t heap_after = heap_in_use();
-    EXPECT_LT(heap_after, heap_before + (std::size_t{1} << 20)) << heap_before << " -> " << heap_after;
+    std::string series;
+    for (const std::size_t h : heap) series += std::to_string(h) + " ";
+    EXPECT_LT(heap[19], heap[9] + (std::size_t{1} << 19)) << "heap in use after each cycle: " << series;
   }
 }
 
