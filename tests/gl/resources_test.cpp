@@ -121,15 +121,20 @@ TEST(GlResources, RenderersReleaseEverythingOnEveryPath) {
   const LiveObjects objects_after = live_objects();
   EXPECT_EQ(objects_after, objects_before) << "before: " << objects_before << "; after: " << objects_after;
   if (!kAsan) {
-    // Host memory over the last 10 of 20 cycles of 10 renderers: a leak grows every cycle, and a
-    // single leaked 32^3 texture per cycle would be 1.25 MiB there. Measured: under 64 KiB on an
+    // Host memory late against early in 20 cycles of 10 renderers: a leak grows every cycle, and a
+    // single leaked 32^3 texture per cycle would be 1.25 MiB over ten. Measured: under 64 KiB on an
     // idle machine. With the mesh methods in the cycle, a loaded CI run once grew 1.5 MiB over the
     // first cycles after warm-up (Mesa's pools settling under other load) and passed on rerun;
-    // settling stops, a leak does not, so the gate is the second half: 512 KiB. (Under ASan the
+    // settling stops, a leak does not, so the gate looks at the second half: 512 KiB. (Under ASan the
     // allocator is ASan's and LeakSanitizer does this check at exit instead.)
+    // Single cycles swing by a few hundred KiB (measured up to 400 KiB), so the gate compares the
+    // smallest of cycles 15-19 with the smallest of cycles 5-9: ten cycles apart, 1.25 MiB for the
+    // leaked texture above (a 128 KiB-per-cycle leak measured 0.8 MiB this way), noise far less.
     std::string series;
     for (const std::size_t h : heap) series += std::to_string(h) + " ";
-    EXPECT_LT(heap[19], heap[9] + (std::size_t{1} << 19)) << "heap in use after each cycle: " << series;
+    const std::size_t early = *std::min_element(heap.begin() + 5, heap.begin() + 10);
+    const std::size_t late = *std::min_element(heap.begin() + 15, heap.end());
+    EXPECT_LT(late, early + (std::size_t{1} << 19)) << "heap in use after each cycle: " << series;
   }
 }
 
