@@ -57,14 +57,7 @@ double median(std::vector<double> v) {
 // else {"name": method} (another method's options would fail that method's strict parser); then
 // the --set overrides.
 Scene load_for_method(const fs::path& path, const std::string& method, const std::vector<std::string>& sets) {
-  std::ifstream in(path);
-  if (!in) throw InputError(path.string() + ": cannot open the scene file");
-  nlohmann::json doc;
-  try {
-    doc = nlohmann::json::parse(in, nullptr, /*allow_exceptions=*/true, /*ignore_comments=*/true);
-  } catch (const nlohmann::json::exception& e) {
-    throw InputError(path.string() + ": not valid JSON: " + e.what());
-  }
+  nlohmann::json doc = read_scene_json(path);
   if (!doc.is_object()) throw InputError(path.string() + ": expected a JSON object");
   const auto it = doc.find("method");
   const bool same = it != doc.end() && it->is_object() && it->value("name", std::string()) == method;

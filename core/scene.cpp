@@ -275,7 +275,7 @@ Scene parse_scene(const nlohmann::json& doc, const std::string& file, const std:
   return scene;
 }
 
-Scene load_scene(const std::filesystem::path& path, const std::vector<std::string>& overrides) {
+nlohmann::json read_scene_json(const std::filesystem::path& path) {
   std::ifstream in(path);
   if (!in) throw InputError(path.string() + ": cannot open the scene file");
   nlohmann::json doc;
@@ -285,6 +285,11 @@ Scene load_scene(const std::filesystem::path& path, const std::vector<std::strin
     // parse_error, and out_of_range for a number no double holds (e.g. 2e400): found by fuzzing.
     throw InputError(path.string() + ": not valid JSON: " + e.what());
   }
+  return doc;
+}
+
+Scene load_scene(const std::filesystem::path& path, const std::vector<std::string>& overrides) {
+  nlohmann::json doc = read_scene_json(path);
   for (const auto& o : overrides) apply_override(doc, o);
   return parse_scene(doc, path.string(), path.parent_path());
 }

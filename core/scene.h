@@ -61,6 +61,10 @@ struct Scene {
 // way round) unless `renders_meshes` matches what the scene holds.
 void require_input(const Scene& scene, std::string_view method, bool renders_meshes);
 
+// A scene file's JSON (comments allowed), unvalidated; InputError naming the file when it cannot be
+// opened or is not valid JSON.
+nlohmann::json read_scene_json(const std::filesystem::path& path);
+
 // Reads a scene file; `overrides` are --set assignments applied before validation.
 // Relative volume paths are resolved against the scene file's folder.
 Scene load_scene(const std::filesystem::path& path, const std::vector<std::string>& overrides = {});
