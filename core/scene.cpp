@@ -6,6 +6,7 @@
 #include <sstream>
 
 #include "core/errors.h"
+#include "core/io/mesh_io.h"
 #include "core/io/tet_mesh_io.h"
 #include "core/io/volume_io.h"
 #include "core/json_reader.h"
@@ -18,6 +19,8 @@ std::string_view to_string(Mode mode) {
     case Mode::kDvr: return "dvr";
     case Mode::kMip: return "mip";
     case Mode::kIso: return "iso";
+    case Mode::kLmip: return "lmip";
+    case Mode::kDmip: return "dmip";
   }
   return "?";
 }
@@ -81,7 +84,58 @@ void read_volume_section(Scene& scene, JsonReader volume, const std::filesystem:
     window = ValueWindow{r.x, r.y};
   }
   scene.window = *window;
+  if (volume.has("spherical")) {
+    auto sph = volume.object("spherical");
+    SphericalDomain d;
+    d.longitude = read_vector<2>(sph, "longitude", d.longitude, -180.0, 180.0);
+    d.latitude = read_vector<2>(sph, "latitude", d.latitude, -90.0, 90.0);
+    d.radius = read_vector<2>(sph, "radius", d.radius, 0.0, 1e12);
+    d.center = read_vector<3>(sph, "center", d.center);
+    if (!(d.longitude.y > d.longitude.x)) sph.fail("longitude", "needs low < high");
+    if (!(d.latitude.y > d.latitude.x)) sph.fail("latitude", "needs low < high");
+    if (!(d.radius.y > d.radius.x)) sph.fail("radius", "needs inner < outer");
+    sph.finish();
+    scene.spherical = d;
+  }
   volume.finish();
+}
+
+// "clip": exactly one of {"box": {"min", "max"}}, {"sphere": {"center", "radius", "segments"}} and
+// {"mesh": PATH (closed OBJ or STL)}, plus "keep": "outside" (default) | "inside".
+ClipGeometry read_clip(const Scene& scene, JsonReader clip, const std::filesystem::path& base) {
+  ClipGeometry g;
+  const int given = int(clip.has("box")) + int(clip.has("sphere")) + int(clip.has("mesh"));
+  if (given != 1) throw InputError(scene.file + ": clip: give exactly one of \"box\", \"sphere\" and \"mesh\"");
+  g.keep_inside = clip.choice("keep", "outside", {"outside", "inside"}) == "inside";
+  if (clip.has("box")) {
+    g.shape = ClipGeometry::Shape::kBox;
+    auto box = clip.object("box");
+    g.lo = read_vector<3>(box, "min", glm::dvec3(0.0));
+    g.hi = read_vector<3>(box, "max", glm::dvec3(0.0));
+    if (!box.has("min") || !box.has("max")) box.fail(box.has("min") ? "max" : "min", "required");
+    if (glm::any(glm::greaterThanEqual(g.lo, g.hi))) box.fail("max", "must exceed min on every axis");
+    box.finish();
+  } else if (clip.has("sphere")) {
+    g.shape = ClipGeometry::Shape::kSphere;
+    auto sphere = clip.object("sphere");
+    if (!sphere.has("radius")) sphere.fail("radius", "required");
+    g.center = read_vector<3>(sphere, "center", glm::dvec3(0.0));
+    g.radius = sphere.number("radius", 1.0, 1e-12, 1e12);
+    g.segments = sphere.integer("segments", g.segments, 8, 4096);
+    if (g.segments % 2 != 0) sphere.fail("segments", "must be even (latitude takes half of them)");
+    sphere.finish();
+  } else {
+    g.shape = ClipGeometry::Shape::kMesh;
+    std::filesystem::path path = clip.string("mesh", "");
+    if (path.is_relative()) path = base / path;
+    g.file = path.string();
+    auto mesh = std::make_shared<TriangleMesh>(io::read_mesh(path));
+    check_closed(*mesh, g.file);
+    g.inside_test = std::make_shared<InsideTest>(*mesh);
+    g.mesh = std::move(mesh);
+  }
+  clip.finish();
+  return g;
 }
 
 // "mesh": {"file": PATH, "array": NAME} or {"phantom": NAME, "size", "split", "points", "seed",
@@ -162,7 +216,10 @@ glm::vec3 light_to_world(const View& view, const Shading& shading) {
 }
 
 void Scene::domain(glm::dvec3& lo, glm::dvec3& hi) const {
-  if (mesh) {
+  if (spherical) {
+    lo = spherical->center - glm::dvec3(spherical->radius.y);
+    hi = spherical->center + glm::dvec3(spherical->radius.y);
+  } else if (mesh) {
     bounds(*mesh, lo, hi);
   } else {
     lo = volume->world_min();
@@ -181,6 +238,18 @@ void require_input(const Scene& scene, std::string_view method, bool renders_mes
     throw InputError(scene.file + ": method " + std::string(method) + " renders tetrahedral meshes, and the scene has a volume (give \"mesh\")");
   if (!renders_meshes && !scene.volume)
     throw InputError(scene.file + ": method " + std::string(method) + " renders volumes, and the scene has a mesh (give \"volume\")");
+}
+
+void require_support(const Scene& scene, std::string_view method, Supports supports) {
+  const std::string m(method);
+  if ((scene.mode == Mode::kLmip || scene.mode == Mode::kDmip) && !supports.local_mip)
+    throw InputError(scene.file + ": mode: method " + m + " does not render " + std::string(to_string(scene.mode)) +
+                     " (shearwarp and raycast do)");
+  if (scene.clip && !supports.clip)
+    throw InputError(scene.file + ": clip: method " + m + " does not clip (raycast, slice3d and gl-iso do)");
+  if (scene.spherical && !supports.spherical)
+    throw InputError(scene.file + ": volume.spherical: method " + m +
+                     " does not render spherical domains (raycast and slice3d do)");
 }
 
 nlohmann::json default_scene_json(int size) {
@@ -217,8 +286,17 @@ Scene parse_scene(const nlohmann::json& doc, const std::string& file, const std:
   if (!(scene.reference_length > 0.0)) tf.fail("reference_length", "must be positive");
   tf.finish();
 
-  const std::string mode = root.choice("mode", "dvr", {"dvr", "mip", "iso"});
-  scene.mode = mode == "mip" ? Mode::kMip : mode == "iso" ? Mode::kIso : Mode::kDvr;
+  const std::string mode = root.choice("mode", "dvr", {"dvr", "mip", "iso", "lmip", "dmip"});
+  scene.mode = mode == "mip" ? Mode::kMip : mode == "iso" ? Mode::kIso : mode == "lmip" ? Mode::kLmip
+             : mode == "dmip" ? Mode::kDmip : Mode::kDvr;
+  auto lmip = root.object("lmip");
+  scene.lmip.threshold = static_cast<float>(lmip.number("threshold", scene.lmip.threshold, 0.0, 1.0));
+  lmip.finish();
+  auto dmip = root.object("dmip");
+  scene.dmip.front = static_cast<float>(dmip.number("front", scene.dmip.front, 0.0, 1.0));
+  scene.dmip.back = static_cast<float>(dmip.number("back", scene.dmip.back, 0.0, 1.0));
+  dmip.finish();
+  if (root.has("clip")) scene.clip = read_clip(scene, root.object("clip"), base);
   auto iso = root.object("iso");
   scene.iso_value = static_cast<float>(iso.number("value", 0.5, 0.0, 1.0));
   scene.iso_color = glm::vec3(read_vector<3>(iso, "color", glm::dvec3(0.9), 0.0, 1.0));

@@ -4,6 +4,7 @@
 
 #include <filesystem>
 #include <memory>
+#include <optional>
 #include <string>
 #include <vector>
 
@@ -11,7 +12,9 @@
 #include <nlohmann/json.hpp>
 
 #include "core/camera.h"
+#include "core/clip_geometry.h"
 #include "core/phantoms/phantoms.h"
+#include "core/spherical_domain.h"
 #include "core/tet_mesh.h"
 #include "core/transfer_function.h"
 #include "core/volume.h"
@@ -20,7 +23,22 @@ namespace hvr {
 
 class JsonReader;
 
-enum class Mode { kDvr, kMip, kIso };
+// lmip: the closest local maximum above a threshold along each ray (000 §4.1.4); dmip: MIP of the
+// values scaled by a depth weight (depth-shaded MIP).
+enum class Mode { kDvr, kMip, kIso, kLmip, kDmip };
+
+// LMIP: along the ray, the first sample at or above `threshold` starts a climb; the ray's value is
+// the value where the climb first stops rising (a local maximum), or the ray's maximum when no
+// sample reaches the threshold (docs/scene-format.md).
+struct LocalMip {
+  float threshold = 0.5f;  // normalised like iso.value
+};
+
+// DMIP: the maximum over the ray of value * weight(depth), the weight linear from `front` at the
+// near side of the domain's bounding sphere to `back` at its far side (along the view axis).
+struct DepthShadedMip {
+  float front = 1.0f, back = 0.25f;
+};
 
 // Phong on the normalised gradient, light fixed in view space (a headlight by default).
 struct Shading {
@@ -45,7 +63,14 @@ struct Scene {
   Mode mode = Mode::kDvr;
   float iso_value = 0.5f;                         // normalised
   glm::vec3 iso_color{0.9f, 0.9f, 0.9f};
+  LocalMip lmip;
+  DepthShadedMip dmip;
   Shading shading;
+  // Optional clipping geometry (scene key "clip"); methods that cannot clip refuse the scene.
+  std::optional<ClipGeometry> clip;
+  // Set when the volume lies on a spherical shell (volume.spherical, or a spherical phantom);
+  // the domain is then the shell's bounding box.
+  std::optional<SphericalDomain> spherical;
   CameraSpec camera;
   int width = 256, height = 256;
   glm::vec4 background{0.0f};                     // associated RGBA behind the volume
@@ -60,6 +85,17 @@ struct Scene {
 // InputError "<scene file>: method NAME renders volumes, and the scene has a mesh" (or the other
 // way round) unless `renders_meshes` matches what the scene holds.
 void require_input(const Scene& scene, std::string_view method, bool renders_meshes);
+
+// What a method can draw besides a plain volume or mesh scene. Every prepare() calls
+// require_support, so a method never silently ignores a scene key it does not implement.
+struct Supports {
+  bool local_mip = false;   // modes lmip and dmip
+  bool clip = false;        // the scene's "clip" geometry
+  bool spherical = false;   // volumes on a spherical shell
+};
+// InputError "<scene file>: <key>: method NAME does not ..." for the first scene feature the
+// method does not support.
+void require_support(const Scene& scene, std::string_view method, Supports supports);
 
 // A scene file's JSON (comments allowed), unvalidated; InputError naming the file when it cannot be
 // opened or is not valid JSON.

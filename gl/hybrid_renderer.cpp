@@ -135,6 +135,7 @@ HybridRenderer::HybridRenderer(const HybridOptions& options)
 
 void HybridRenderer::prepare(const Scene& scene) {
   require_input(scene, name(), false);
+  require_support(scene, name(), {});
   context_->make_current();
   scene_ = &scene;
   const Volume& volume = *scene.volume;

@@ -55,6 +55,7 @@ std::vector<T> stack_layout(const T* all, glm::ivec3 d, int axis) {
 
 void Slice2dRenderer::prepare(const Scene& scene) {
   require_input(scene, name(), false);
+  require_support(scene, name(), {});
   context_->make_current();
   scene_ = &scene;
   const Volume& volume = *scene.volume;

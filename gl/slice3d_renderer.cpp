@@ -42,6 +42,7 @@ Slice3dRenderer::Slice3dRenderer(const Slice3dOptions& options)
 
 void Slice3dRenderer::prepare(const Scene& scene) {
   require_input(scene, name(), false);
+  require_support(scene, name(), {});
   context_->make_current();
   scene_ = &scene;
   const Volume& volume = *scene.volume;

@@ -203,6 +203,7 @@ TetIsoRenderer::~TetIsoRenderer() = default;  // here, where Targets is complete
 
 void TetIsoRenderer::prepare(const Scene& scene) {
   require_input(scene, "tet-iso", true);
+  require_support(scene, "tet-iso", {});
   if (scene.mode != Mode::kIso)
     throw InputError(scene.file + ": mode: tet-iso renders iso-surfaces (mode \"iso\"); dvr and mip of meshes are tet-slice's");
   context_->make_current();

@@ -99,6 +99,7 @@ TetSliceRenderer::TetSliceRenderer(const TetSliceOptions& options)
 
 void TetSliceRenderer::prepare(const Scene& scene) {
   require_input(scene, "tet-slice", true);
+  require_support(scene, "tet-slice", {});
   if (scene.mode == Mode::kIso)
     throw InputError(scene.file + ": mode: tet-slice renders dvr and mip (iso-surfaces of meshes are tet-iso's)");
   if (scene.shading.enabled)

@@ -118,6 +118,20 @@ template <class Field>
 float march_mip(const Field& field, const IndexRay& ray, Span span, const MarchSettings& s,
                 std::uint64_t& samples);
 
+// LMIP (000 §4.1.4, docs/scene-format.md): the samples of the lattice (and the span's ends) at or
+// above `threshold`, in ray order; the climb from the first of them goes on while the next is not
+// smaller, and its last value is the ray's. With no sample at the threshold, the ray's maximum.
+// -1 for an empty span.
+template <class Field>
+float march_lmip(const Field& field, const IndexRay& ray, Span span, const MarchSettings& s, float threshold,
+                 std::uint64_t& samples);
+
+// DMIP: the largest value * weight(t) over the same samples, weight linear in t from `front` at
+// t_front to `back` at t_back (the domain's bounding sphere along the ray). -1 for an empty span.
+template <class Field>
+float march_dmip(const Field& field, const IndexRay& ray, Span span, const MarchSettings& s, float front, float back,
+                 double t_front, double t_back, std::uint64_t& samples);
+
 // The largest normalised scalar along the ray, exact per trilinear cell (-1 for an empty span).
 float max_intensity_grid(const GridField& field, const IndexRay& ray, Span span, std::uint64_t& cells);
 
@@ -269,6 +283,55 @@ float march_mip(const Field& field, const IndexRay& ray, Span span, const MarchS
     m = std::max(m, field.sample(ray.origin + (k * s.step) * ray.direction));
     ++samples;
   }
+  return m;
+}
+
+namespace detail {
+// Calls f(t) for t_in, every lattice t = k * step inside (t_in, t_out), and t_out, in order.
+template <class F>
+void for_each_sample(Span span, double step, F&& f) {
+  f(span.t_in);
+  for (double k = std::floor(span.t_in / step) + 1.0; k * step < span.t_out; k += 1.0) f(k * step);
+  if (span.t_out > span.t_in) f(span.t_out);
+}
+}  // namespace detail
+
+template <class Field>
+float march_lmip(const Field& field, const IndexRay& ray, Span span, const MarchSettings& s, float threshold,
+                 std::uint64_t& samples) {
+  if (span.empty()) return -1.0f;
+  float maximum = -1.0f, climb = -1.0f;
+  bool climbing = false, done = false;
+  detail::for_each_sample(span, s.step, [&](double t) {
+    if (done) return;
+    const float v = field.sample(ray.origin + t * ray.direction);
+    ++samples;
+    maximum = std::max(maximum, v);
+    if (v < threshold) return;  // below the threshold: not part of the climb (the paper's rule)
+    if (!climbing) {
+      climbing = true;
+      climb = v;
+    } else if (v >= climb) {
+      climb = v;
+    } else {
+      done = true;
+    }
+  });
+  return climbing ? climb : maximum;
+}
+
+template <class Field>
+float march_dmip(const Field& field, const IndexRay& ray, Span span, const MarchSettings& s, float front, float back,
+                 double t_front, double t_back, std::uint64_t& samples) {
+  if (span.empty()) return -1.0f;
+  float m = -1.0f;
+  const double extent = std::max(t_back - t_front, 1e-300);
+  detail::for_each_sample(span, s.step, [&](double t) {
+    const double f = std::clamp((t - t_front) / extent, 0.0, 1.0);
+    const float weight = static_cast<float>(front + (back - front) * f);
+    m = std::max(m, field.sample(ray.origin + t * ray.direction) * weight);
+    ++samples;
+  });
   return m;
 }
 

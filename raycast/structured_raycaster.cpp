@@ -231,6 +231,7 @@ StructuredRaycaster::StructuredRaycaster(const RaycastOptions& options, bool ana
 
 void StructuredRaycaster::prepare(const Scene& scene) {
   require_input(scene, name(), false);
+  require_support(scene, name(), {.local_mip = true, .clip = false, .spherical = false});
   scene_ = &scene;
   const Volume& volume = *scene.volume;
   origin_ = volume.origin();
@@ -275,6 +276,26 @@ glm::vec4 trace_ray(const Field& field, const TraceSetup& setup, const Ray& worl
       float m;
       if constexpr (std::is_same_v<Field, GridField>) m = max_intensity_grid(field, ray, span, work);
       else m = march_mip(field, ray, span, settings, work);
+      if (m >= 0.0f) {
+        const glm::vec4 tf = scene.transfer_function.evaluate(m);
+        c = glm::vec4(glm::vec3(tf) * tf.a, tf.a);
+      }
+      break;
+    }
+    case Mode::kLmip:
+    case Mode::kDmip: {
+      float m;
+      if (scene.mode == Mode::kLmip) {
+        m = march_lmip(field, ray, span, settings, scene.lmip.threshold, work);
+      } else {
+        // Depth runs over the domain's bounding sphere along the ray (docs/scene-format.md).
+        glm::dvec3 box_lo, box_hi;
+        scene.domain(box_lo, box_hi);
+        const double centre = glm::dot(0.5 * (box_lo + box_hi) - world.origin, world.direction);
+        const double radius = 0.5 * glm::length(box_hi - box_lo);
+        m = march_dmip(field, ray, span, settings, scene.dmip.front, scene.dmip.back, centre - radius, centre + radius,
+                       work);
+      }
       if (m >= 0.0f) {
         const glm::vec4 tf = scene.transfer_function.evaluate(m);
         c = glm::vec4(glm::vec3(tf) * tf.a, tf.a);

@@ -357,6 +357,7 @@ TetRaycaster::TetRaycaster(const TetRaycastOptions& options) : options_(options)
 
 void TetRaycaster::prepare(const Scene& scene) {
   require_input(scene, "tet-raycast", true);
+  require_support(scene, "tet-raycast", {});
   scene_ = &scene;
   mesh_ = scene.mesh.get();
   const TetMesh& mesh = *mesh_;
@@ -564,6 +565,9 @@ glm::vec4 TetRaycaster::trace(const Ray& world, RayWork& work) const {
       c = glm::vec4(glm::vec3(color), static_cast<float>(1.0 - transmittance));
       break;
     }
+    case Mode::kLmip:
+    case Mode::kDmip:
+      break;  // refused by prepare (require_support)
     case Mode::kMip: {
       // s is linear in each cell, so its largest value along the ray is at an interval's end.
       double m = 0.0;

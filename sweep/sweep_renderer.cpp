@@ -79,6 +79,7 @@ SweepRenderer::SweepRenderer(const SweepOptions& options) : options_(options) {}
 
 void SweepRenderer::prepare(const Scene& scene) {
   require_input(scene, name(), false);
+  require_support(scene, name(), {});
   scene_ = &scene;
   const Volume& volume = *scene.volume;
   if (scene.mode == Mode::kMip)

@@ -387,6 +387,7 @@ const RenderList& ShearWarpRenderer::render_list(std::size_t object, int axis) c
 
 void ShearWarpRenderer::prepare(const Scene& scene) {
   require_input(scene, name(), false);
+  require_support(scene, name(), {});
   State& st = *state_;
   st = State{};
   st.scene = &scene;

@@ -1,5 +1,6 @@
 // Tests for core/triangle_mesh and core/io/mesh_io: OBJ and STL round trips, every bad-input
 // case, the closedness check, the exact predicates and the inside test against analytic answers.
+#include "core/clip_geometry.h"
 #include "core/io/mesh_io.h"
 #include "core/memory_budget.h"
 #include "core/triangle_mesh.h"
@@ -16,6 +17,7 @@
 #include <functional>
 #include <limits>
 #include <map>
+#include <numbers>
 #include <random>
 #include <string>
 #include <thread>
@@ -801,6 +803,40 @@ TEST(InsideTest, BinsAreCheckedAgainstTheMemoryBudget) {
   const TriangleMesh sphere = icosphere(3);
   const ScopedBudget budget(10000);
   EXPECT_THAT(input_error([&] { InsideTest test(sphere); }), HasSubstr("inside test"));
+}
+
+// The stencil pass counts front and back faces, so the box and sphere tessellations must be closed
+// and wound outward: their signed volume (divergence theorem) is positive and, for the sphere,
+// below the true volume by the chord error only (vertices lie on the sphere).
+TEST(ClipGeometry, TessellationsAreClosedAndOutward) {
+  auto signed_volume = [](const TriangleMesh& m) {
+    double v = 0.0;
+    for (const glm::ivec3& t : m.triangles)
+      v += glm::dot(m.vertices[t.x], glm::cross(m.vertices[t.y], m.vertices[t.z])) / 6.0;
+    return v;
+  };
+  ClipGeometry box;
+  box.lo = {-1.0, -2.0, 0.5};
+  box.hi = {1.0, 0.0, 1.5};
+  const TriangleMesh b = box.triangles();
+  EXPECT_NO_THROW(check_closed(b, "box"));
+  EXPECT_NEAR(signed_volume(b), 4.0, 1e-12);
+  ClipGeometry sphere;
+  sphere.shape = ClipGeometry::Shape::kSphere;
+  sphere.center = {0.5, -0.25, 2.0};
+  sphere.radius = 0.75;
+  sphere.segments = 64;
+  const TriangleMesh s = sphere.triangles();
+  EXPECT_NO_THROW(check_closed(s, "sphere"));
+  const double exact = 4.0 / 3.0 * std::numbers::pi * std::pow(sphere.radius, 3.0);
+  // A 64 x 32 UV sphere holds 99.6 % of the ball (measured 0.99599); 99 % still catches a wrong
+  // winding (negative) or a missing band of triangles.
+  EXPECT_GT(signed_volume(s), 0.99 * exact);
+  EXPECT_LT(signed_volume(s), exact);
+  EXPECT_TRUE(sphere.inside(sphere.center + glm::dvec3(0.0, 0.0, 0.75)));
+  EXPECT_FALSE(sphere.inside(sphere.center + glm::dvec3(0.0, 0.0, 0.7501)));
+  EXPECT_TRUE(box.inside({1.0, 0.0, 1.5}));
+  EXPECT_FALSE(box.inside({1.0, 0.0, 1.5000001}));
 }
 
 }  // namespace

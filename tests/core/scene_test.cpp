@@ -8,6 +8,7 @@
 #include "core/errors.h"
 #include "core/json_reader.h"
 #include "core/scene.h"
+#include "tests/support/expect.h"
 #include "tests/support/scenes.h"
 
 namespace hvr {
@@ -111,6 +112,57 @@ TEST(Scene, MeshScenesFrameTheMeshAndNameTheirErrors) {
               HasSubstr("scene.json: mesh: unknown key \"sise\""));
   EXPECT_THAT(error_of(R"({"mesh": {"phantom": "cube"}})"), HasSubstr("scene.json: mesh.phantom"));
   EXPECT_THAT(error_of(R"({"mesh": {"file": "does-not-exist.vtk"}})"), HasSubstr("does-not-exist.vtk"));
+}
+
+TEST(Scene, LocalMipClipAndSphericalKeys) {
+  const Scene lmip = parse_scene(
+      nlohmann::json::parse(R"({"volume": {"phantom": "blob", "size": 9}, "mode": "lmip", "lmip": {"threshold": 0.3}})"),
+      "scene.json", ".");
+  EXPECT_EQ(lmip.mode, Mode::kLmip);
+  EXPECT_FLOAT_EQ(lmip.lmip.threshold, 0.3f);
+  EXPECT_THAT(error_of(R"({"volume": {"phantom": "blob"}, "lmip": {"treshold": 0.3}})"),
+              HasSubstr("scene.json: lmip: unknown key \"treshold\" (did you mean \"threshold\"?)"));
+  EXPECT_THAT(error_of(R"({"volume": {"phantom": "blob"}, "dmip": {"back": 1.5}})"),
+              HasSubstr("scene.json: dmip.back: 1.5 is outside [0, 1]"));
+
+  const Scene box = parse_scene(nlohmann::json::parse(R"({"volume": {"phantom": "blob", "size": 9},
+      "clip": {"box": {"min": [-0.5, -0.5, -0.5], "max": [0.5, 0.5, 0.5]}, "keep": "inside"}})"),
+                                "scene.json", ".");
+  ASSERT_TRUE(box.clip.has_value());
+  EXPECT_EQ(box.clip->shape, ClipGeometry::Shape::kBox);
+  EXPECT_TRUE(box.clip->keeps({0.0, 0.0, 0.0}));
+  EXPECT_FALSE(box.clip->keeps({0.9, 0.0, 0.0}));
+  EXPECT_THAT(error_of(R"({"volume": {"phantom": "blob"}, "clip": {"keep": "inside"}})"),
+              HasSubstr("scene.json: clip: give exactly one of \"box\", \"sphere\" and \"mesh\""));
+  EXPECT_THAT(error_of(R"({"volume": {"phantom": "blob"}, "clip": {"box": {"min": [0, 0, 0], "max": [1, 0, 1]}}})"),
+              HasSubstr("scene.json: clip.box.max: must exceed min on every axis"));
+  EXPECT_THAT(error_of(R"({"volume": {"phantom": "blob"}, "clip": {"sphere": {"center": [0, 0, 0]}}})"),
+              HasSubstr("scene.json: clip.sphere.radius: required"));
+  EXPECT_THAT(error_of(R"({"volume": {"phantom": "blob"}, "clip": {"sphere": {"radius": 1, "segments": 33}}})"),
+              HasSubstr("scene.json: clip.sphere.segments: must be even"));
+  EXPECT_THAT(error_of(R"({"volume": {"phantom": "blob"}, "clip": {"mesh": "no-such.obj"}})"), HasSubstr("no-such.obj"));
+
+  const Scene shell = parse_scene(nlohmann::json::parse(R"({"volume": {"phantom": "blob", "size": 9,
+      "spherical": {"latitude": [-60, 60], "radius": [1, 2], "center": [0, 0, 1]}}})"),
+                                  "scene.json", ".");
+  ASSERT_TRUE(shell.spherical.has_value());
+  glm::dvec3 lo, hi;
+  shell.domain(lo, hi);  // the shell's bounding box, not the grid's
+  EXPECT_EQ(lo, glm::dvec3(-2.0, -2.0, -1.0));
+  EXPECT_EQ(hi, glm::dvec3(2.0, 2.0, 3.0));
+  EXPECT_THAT(error_of(R"({"volume": {"phantom": "blob", "spherical": {"radius": [2, 1]}}})"),
+              HasSubstr("scene.json: volume.spherical.radius: needs inner < outer"));
+  EXPECT_THAT(error_of(R"({"volume": {"phantom": "blob", "spherical": {"latitude": [-100, 0]}}})"),
+              HasSubstr("scene.json: volume.spherical.latitude: element 0 = -100 is outside [-90, 90]"));
+
+  // A method that lacks a feature refuses the scene naming the key, never ignores it.
+  EXPECT_THAT(test::input_error([&] { require_support(lmip, "slice3d", {}); }),
+              HasSubstr("scene.json: mode: method slice3d does not render lmip"));
+  EXPECT_THAT(test::input_error([&] { require_support(box, "hybrid", {.local_mip = true}); }),
+              HasSubstr("scene.json: clip: method hybrid does not clip"));
+  EXPECT_THAT(test::input_error([&] { require_support(shell, "sweep", {.clip = true}); }),
+              HasSubstr("scene.json: volume.spherical: method sweep does not render spherical domains"));
+  EXPECT_NO_THROW(require_support(box, "raycast", {.clip = true}));
 }
 
 TEST(Scene, MethodOptionsAreValidatedByTheMethod) {

@@ -286,5 +286,51 @@ TEST(Raycast, MipIsExactPerCell) {
   EXPECT_GT(crossing, 200);
 }
 
+// LMIP and DMIP on a ray along -z through a column whose profile is known: values at the voxel
+// centres, linear in between (trilinear on a field constant in x and y).
+TEST(Raycast, LocalAndDepthShadedMipFollowTheirDefinitions) {
+  const float front_to_back[7] = {0.2f, 0.6f, 0.4f, 0.9f, 0.5f, 0.3f, 0.1f};  // z = 6, 5, ..., 0
+  Volume v(glm::ivec3(3, 3, 7), ScalarType::kFloat32);
+  for (int k = 0; k < 7; ++k)
+    for (int j = 0; j < 3; ++j)
+      for (int i = 0; i < 3; ++i) v.set_value(v.index(i, j, k), front_to_back[6 - k]);
+  Scene scene = scene_for(std::move(v), 8, 8);
+  scene.window = ValueWindow{0.0, 1.0};
+  scene.transfer_function = TransferFunction({{0.0, {1, 1, 1, 0}}, {1.0, {1, 1, 1, 1}}});  // alpha = value
+  scene.camera.eye = glm::dvec3(1.0, 1.0, 20.0);
+  scene.camera.target = glm::dvec3(1.0, 1.0, 3.0);
+  scene.camera.zoom = 4.0;  // every pixel's ray crosses the column
+  auto profile = [&](double z) {  // the field along the ray
+    const double k = std::clamp(z, 0.0, 6.0);
+    const int k0 = std::min(static_cast<int>(k), 5);
+    const double f = k - k0;
+    return (1.0 - f) * front_to_back[6 - k0] + f * front_to_back[5 - k0];
+  };
+  // Samples 0.01 apart miss a peak by at most slope * step = 0.5 * 0.01 in value.
+  const nlohmann::json fine = {{"step", 0.01}};
+  const float tolerance = 0.006f;
+  scene.mode = Mode::kLmip;
+  for (const auto& [threshold, expected] : {std::pair{0.5f, 0.6f}, {0.7f, 0.9f}, {0.95f, 0.9f}, {0.1f, 0.6f}}) {
+    scene.lmip.threshold = threshold;
+    const Image image = render(scene, "raycast", fine);
+    for (int y = 0; y < 8; ++y)
+      for (int x = 0; x < 8; ++x) ASSERT_NEAR(image.at(x, y).a, expected, tolerance) << "threshold " << threshold;
+  }
+  scene.mode = Mode::kDmip;
+  scene.dmip = {1.0f, 0.2f};
+  // Depth: t from the eye, the weight from 1 at the bounding sphere's near side to 0.2 at its far side.
+  const double radius = 0.5 * std::sqrt(2.0 * 2.0 + 2.0 * 2.0 + 6.0 * 6.0), t_front = 17.0 - radius;
+  double expected = 0.0;
+  for (double z = 0.0; z <= 6.0; z += 1e-4) {
+    const double w = 1.0 + (0.2 - 1.0) * ((20.0 - z) - t_front) / (2.0 * radius);
+    expected = std::max(expected, profile(z) * w);
+  }
+  const Image dmip = render(scene, "raycast", fine);
+  EXPECT_NEAR(dmip.at(4, 4).a, expected, tolerance);
+  // The weighted maximum is the 0.9 peak at weight 0.6 (0.54), not the plain 0.9, and it beats the
+  // nearer 0.6 peak at weight 0.84 (0.505).
+  EXPECT_NEAR(expected, 0.54, 1e-3);
+}
+
 }  // namespace
 }  // namespace hvr
