@@ -102,7 +102,7 @@ void BM_FillRateLimit(benchmark::State& state) {
   std::uint64_t fragments = 0;
   for (auto _ : state) {
     target.bind();
-    begin_compositing(false, glm::vec4(0.0f));
+    begin_compositing(false);
     glDrawArrays(GL_TRIANGLES, 0, static_cast<GLsizei>(quads.size() / 3));
     glFinish();
     fragments += static_cast<std::uint64_t>(layers) * 512 * 512;

@@ -9,9 +9,11 @@
 
 namespace hvr::gl {
 
-void begin_compositing(bool mip, const glm::vec4& background) {
-  const glm::vec4 clear = mip ? glm::vec4(0.0f) : background;
-  glClearColor(clear.r, clear.g, clear.b, clear.a);
+void begin_compositing(bool mip) {
+  // From transparent black in both modes: the background goes under the slices on the CPU after
+  // the read-back (composite_background), in float, so an accumulation target of 8 or 16 bits
+  // never rounds it ("over" is associative: slices over (0 over B) = (slices over 0) over B).
+  glClearColor(0.0f, 0.0f, 0.0f, 0.0f);
   glClear(GL_COLOR_BUFFER_BIT | GL_DEPTH_BUFFER_BIT);
   glDisable(GL_DEPTH_TEST);
   glEnable(GL_BLEND);
@@ -41,10 +43,16 @@ Image finish_frame(const Query& fragments, const OffscreenTarget& target, const 
   Image image = target.read();
   end_compositing();
   if (scene.mode == Mode::kMip) classify_mip(image, scene);
+  else composite_background(image, scene.background);
   const auto done = std::chrono::steady_clock::now();
   stats.phases_ms.emplace_back("slices", std::chrono::duration<double, std::milli>(drawn - start).count());
   stats.phases_ms.emplace_back("readback", std::chrono::duration<double, std::milli>(done - drawn).count());
   return image;
+}
+
+void composite_background(Image& image, const glm::vec4& background) {
+  if (background == glm::vec4(0.0f)) return;
+  for (auto& px : image.pixels()) px += (1.0f - px.a) * background;
 }
 
 void classify_mip(Image& image, const Scene& scene) {

@@ -16,16 +16,21 @@
 
 namespace hvr::gl {
 
-// Clears the bound target and sets blending: MIP -> GL_MAX of the scalar from a cleared 0;
-// otherwise back-to-front "over" on associated colour from the scene's background.
-void begin_compositing(bool mip, const glm::vec4& background);
+// Clears the bound target to transparent black and sets blending: MIP -> GL_MAX of the scalar;
+// otherwise back-to-front "over" on associated colour. The background is added after the
+// read-back: classify_mip, or composite_background for DVR.
+void begin_compositing(bool mip);
 void end_compositing();
 
 // Ends a slicing frame: stops the fragment query, waits for the draw, checks for GL errors
-// (naming `operation`), reads the target back, classifies a MIP, and records fragments and the
+// (naming `operation`), reads the target back, classifies a MIP or puts the background under a
+// DVR image, and records fragments and the
 // "slices" / "readback" phases in `stats`.
 Image finish_frame(const Query& fragments, const OffscreenTarget& target, const Scene& scene,
                    std::chrono::steady_clock::time_point start, const std::string& operation, FrameStats& stats);
+
+// The scene's background under a read-back DVR image: px + (1 - px.a) * background, in float.
+void composite_background(Image& image, const glm::vec4& background);
 
 // Read-back MIP (r = max scalar, a = coverage) classified once as the ray caster does it.
 void classify_mip(Image& image, const Scene& scene);

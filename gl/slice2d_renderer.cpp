@@ -149,7 +149,7 @@ Image Slice2dRenderer::render(const View& view, FrameStats& stats) {
   const bool mip = scene.mode == Mode::kMip;
   OffscreenTarget& target = targets_.get(view.width, view.height, mip ? Precision::kRgba32f : options_.accumulation);
   target.bind();
-  begin_compositing(mip, scene.background);
+  begin_compositing(mip);
   // Orthographic: every fragment's segment has the same length, so the correction goes into the table.
   const bool corrected = view.projection == Projection::kOrthographic && !mip;
   const float k_frame = static_cast<float>(spacing / cos_axis / scene.reference_length);

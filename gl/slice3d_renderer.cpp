@@ -133,7 +133,7 @@ Image Slice3dRenderer::render(const View& view, FrameStats& stats) {
       targets_.get(view.width, view.height, scene.mode == Mode::kMip ? Precision::kRgba32f : options_.accumulation);
   target.bind();
   const bool mip = scene.mode == Mode::kMip;
-  begin_compositing(mip, scene.background);
+  begin_compositing(mip);
 
   // Orthographic: every fragment's segment is `step` long, so the opacity correction goes into the
   // table once per frame instead of a pow() per fragment.

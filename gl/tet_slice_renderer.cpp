@@ -247,7 +247,7 @@ Image TetSliceRenderer::render(const View& view, FrameStats& stats) {
   phase = Clock::now();
   OffscreenTarget& target = targets_.get(view.width, view.height, mip ? Precision::kRgba32f : options_.accumulation);
   target.bind();
-  begin_compositing(mip, scene.background);
+  begin_compositing(mip);
   // Orthographic: every ray crosses the slices `step` apart, so the opacity correction of a step
   // goes into the table once per frame; perspective corrects per fragment for the ray's angle.
   const bool corrected = !perspective && !mip;
@@ -514,6 +514,7 @@ Image TetSliceRenderer::render(const View& view, FrameStats& stats) {
   Image image = target.read();
   end_compositing();
   if (mip) classify_mip(image, scene);
+  else composite_background(image, scene.background);
   stats.phases_ms.emplace_back("lists", lists_ms);
   stats.phases_ms.emplace_back("chord ends", ends_ms);
   stats.phases_ms.emplace_back("polygons", polygons_ms);
