@@ -11,7 +11,8 @@ packages=(cmake g++ make pkg-config
           libopenimageio-dev libniftiio-dev libnifti2-dev libznz-dev zlib1g-dev
           libgtest-dev libgmock-dev libbenchmark-dev
           libegl-dev libgl-dev libegl-mesa0 libgl1-mesa-dri
-          libvolpack1-dev libtet1.5-dev libpugixml-dev)
+          libvolpack1-dev libtet1.5-dev libpugixml-dev
+          python3-matplotlib)  # bench/plot.py, run by hvr bench
 # Installed when the distribution still has it (Mesa 25.1 dropped OSMesa); hvr opens it at run time.
 optional_packages=(libosmesa6)
 
@@ -72,13 +73,13 @@ sanitize() {
 fuzz() {
   local seconds=${1:-60}
   clang_build build-fuzz -DHVR_FUZZ=ON
-  local targets=(nifti nrrd vtk raw scene mesh tetmesh)
+  local targets=(nifti nrrd vtk raw scene mesh tetmesh hvrl)
   cmake --build build-fuzz -j "$(nproc)" --target hvr_fuzz_seeds "${targets[@]/#/fuzz_}"
   ./build-fuzz/tests/fuzz/hvr_fuzz_seeds build-fuzz/seeds
   mkdir -p build-fuzz/artifacts
   local failed=()
   for t in "${targets[@]}"; do
-    mkdir -p "build-fuzz/corpus/$t"
+    mkdir -p "build-fuzz/corpus/$t" "build-fuzz/seeds/$t"  # libFuzzer exits on a missing folder; not every target has seeds
     echo "dev.sh fuzz: $t for ${seconds}s" >&2
     if ! ASAN_OPTIONS="detect_leaks=1" ./build-fuzz/tests/fuzz/fuzz_$t -max_total_time="$seconds" -timeout=20 \
          -rss_limit_mb=2048 -max_len=4096 -print_final_stats=1 -artifact_prefix="build-fuzz/artifacts/$t-" \
@@ -106,7 +107,9 @@ case "${1:-build}" in
   build) build ;;
   test)
     build
-    ctest --test-dir build --output-on-failure -j "$(nproc)" ;;
+    ctest --test-dir build --output-on-failure -j "$(nproc)"
+    # The quick speed/error suite as a smoke test: it fails on an error or a NaN image, never on a timing.
+    ./build/app/hvr bench --quick -o build/bench-quick ;;
   sanitize) sanitize ;;
   fuzz) fuzz "${@:2}" ;;
   demo)

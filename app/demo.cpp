@@ -7,6 +7,7 @@
 
 #include "app/commands.h"
 #include "app/common.h"
+#include "app/sheet.h"
 #include "core/errors.h"
 #include "core/io/volume_io.h"
 #include "gl/errors.h"
@@ -15,32 +16,27 @@ namespace hvr::app {
 
 namespace {
 
-// Box-filtered downsample by an integer factor (for the contact sheet).
-Image downsample(const Image& in, int factor) {
-  Image out(in.width() / factor, in.height() / factor);
-  for (int y = 0; y < out.height(); ++y)
-    for (int x = 0; x < out.width(); ++x) {
-      glm::vec4 s(0.0f);
-      for (int j = 0; j < factor; ++j)
-        for (int i = 0; i < factor; ++i) s += in.at(x * factor + i, y * factor + j);
-      out.at(x, y) = s / static_cast<float>(factor * factor);
-    }
-  return out;
+// A sheet tile: the image at 128 pixels or so, its label, and its time and error.
+Tile tile_of(const Image& image, int factor, const std::string& label, const std::string& figures) {
+  Tile t{downsample(image, factor), {}};
+  // 6 pixels per character: wrap the label to the tile's width.
+  const std::size_t per_line = static_cast<std::size_t>(std::max(1, t.image.width() / 6));
+  std::string rest = label;
+  while (!rest.empty() && t.lines.size() < 2) {
+    std::size_t cut = rest.size() <= per_line ? rest.size() : rest.rfind(' ', per_line);
+    if (cut == std::string::npos || cut == 0) cut = std::min(per_line, rest.size());
+    t.lines.push_back(rest.substr(0, cut));
+    rest = rest.substr(std::min(rest.size(), cut + 1));
+  }
+  while (t.lines.size() < 2) t.lines.emplace_back();
+  t.lines.push_back(figures);
+  return t;
 }
 
-Image contact_sheet(const std::vector<Image>& images, int columns) {
-  const int w = images.front().width(), h = images.front().height(), gap = 4;
-  const int rows = (static_cast<int>(images.size()) + columns - 1) / columns;
-  Image sheet(columns * (w + gap) + gap, rows * (h + gap) + gap, glm::vec4(0.25f, 0.25f, 0.25f, 1.0f));
-  for (std::size_t n = 0; n < images.size(); ++n) {
-    const int ox = gap + static_cast<int>(n % columns) * (w + gap), oy = gap + static_cast<int>(n / columns) * (h + gap);
-    for (int y = 0; y < h; ++y)
-      for (int x = 0; x < w; ++x) {
-        const glm::vec4 p = images[n].at(x, y);
-        sheet.at(ox + x, oy + y) = glm::vec4(glm::vec3(p), 1.0f);  // over black, opaque
-      }
-  }
-  return sheet;
+std::string figures_of(const ComparisonRow& row) {
+  char buf[96];
+  std::snprintf(buf, sizeof buf, "%.1f ms  %.2f LSB", row.result.median_ms, row.error.rmse_lsb);
+  return buf;
 }
 
 }  // namespace
@@ -64,11 +60,13 @@ void add_demo_command(CLI::App& app) {
       std::string file, mode;
       nlohmann::json extra;
     };
-    // Three modes of the same phantom; DVR is the speed-versus-error sweep.
+    // The modes of the same phantom; DVR is the speed-versus-error sweep.
     const std::vector<Case> cases = {
         {"dvr", "dvr", nlohmann::json::object()},
         {"mip", "mip", nlohmann::json::object()},
         {"iso", "iso", {{"iso", {{"value", 0.5}}}, {"shading", {{"model", "phong"}}}}},
+        {"lmip", "lmip", {{"lmip", {{"threshold", 0.6}}}}},
+        {"dmip", "dmip", nlohmann::json::object()},
     };
     struct Setting {
       std::string label;
@@ -96,6 +94,24 @@ void add_demo_command(CLI::App& app) {
         {"sweep step 0.25 buffer normals", "sweep", {{"step", 0.25}, {"normals", "buffer"}}},
         {"shearwarp", "shearwarp", nlohmann::json::object()},
         {"shearwarp 14-bit gradients", "shearwarp", {{"gradient_bits", 14}}},
+        {"shearwarp view-set elimination", "shearwarp", {{"elimination", "view_sets"}}},
+        {"mipcells", "mipcells", nlohmann::json::object()},
+        {"gl-iso step 0.5 gradient", "gl-iso", {{"step", 0.5}, {"shading", "gradient"}}},
+        {"gl-iso step 0.25 gradient", "gl-iso", {{"step", 0.25}, {"shading", "gradient"}}},
+        {"gl-iso step 0.25 gradientless", "gl-iso", {{"step", 0.25}, {"shading", "gradientless"}}},
+    };
+    // Which settings draw which mode (the others refuse it: hvr render says why).
+    auto applies = [](const Setting& s, const std::string& mode) {
+      const bool local = mode == "lmip" || mode == "dmip";
+      if (local) return (s.method == "raycast" && !s.options.contains("empty_space_skipping")) ||
+                        (s.method == "shearwarp" && s.options.empty());
+      if (s.method == "gl-iso") return mode == "iso";
+      if (s.method == "mipcells" || s.options.contains("elimination")) return mode == "mip";
+      if (s.method.starts_with("slice") && mode == "iso") return false;  // iso-surfaces are gl-iso's
+      if ((s.method == "hybrid" || s.method == "sweep") && mode == "mip") return false;  // dvr and iso only
+      if (s.options.contains("normals") && mode != "iso") return false;                 // normals are iso's
+      if (s.options.contains("gradient_bits") && mode != "iso") return false;           // shading's
+      return true;
     };
     std::string skipped;  // methods this machine cannot run (no GL context), said in the README
     // One setting against its reference: timed, checked for NaN, written with its difference image;
@@ -117,7 +133,8 @@ void add_demo_command(CLI::App& app) {
       io::write_image(difference_image(r.image, ref.image), dir / (stem + "_diff_x10.png"));
       return ComparisonRow{s.label, std::move(r), e};
     };
-    std::vector<Image> sheet_images;
+    std::vector<Tile> tiles;
+    const int factor = std::max(1, args->image / 128);
     nlohmann::json all = nlohmann::json::object();
     std::string markdown = "# hvr demo\n\nMarschner–Lobb " + std::to_string(args->size) + "^3, " +
                            std::to_string(args->image) + "^2, errors against raycast-analytic step 0.05.\n";
@@ -130,17 +147,14 @@ void add_demo_command(CLI::App& app) {
       std::cerr << "demo " << c.file << ": reference (raycast-analytic step 0.05) ...\n";
       const TimedRender ref = render_timed(scene, "raycast-analytic", {{"step", 0.05}}, args->threads, 1, 0);
       io::write_image(ref.image, dir / (c.file + "_reference.png"));
-      sheet_images.push_back(downsample(ref.image, std::max(1, args->image / 256)));
+      tiles.push_back(tile_of(ref.image, factor, c.file + " reference", "raycast-analytic 0.05"));
       std::vector<ComparisonRow> rows;
       for (std::size_t i = 0; i < settings.size(); ++i) {
         const auto& s = settings[i];
-        if (s.method.starts_with("slice") && c.mode == "iso") continue;  // iso-surfaces are gl-iso's
-        if ((s.method == "hybrid" || s.method == "sweep") && c.mode == "mip") continue;  // dvr and iso only
-        if (s.options.contains("normals") && c.mode != "iso") continue;                 // normals are iso's
-        if (s.options.contains("gradient_bits") && c.mode != "iso") continue;           // shading's
+        if (!applies(s, c.mode)) continue;
         std::optional<ComparisonRow> row = run(scene, ref, s, c.file + "_" + std::to_string(i));
         if (!row) continue;
-        if (i == 2) sheet_images.push_back(downsample(row->result.image, std::max(1, args->image / 256)));
+        tiles.push_back(tile_of(row->result.image, factor, c.file + " " + row->label, figures_of(*row)));
         rows.push_back(std::move(*row));
       }
       const std::string table = format_table(rows, "raycast-analytic step 0.05");
@@ -177,20 +191,15 @@ void add_demo_command(CLI::App& app) {
       std::cerr << "demo " << c.file << ": reference (tet-raycast) ...\n";
       const TimedRender ref = render_timed(scene, "tet-raycast", nlohmann::json::object(), args->threads, 1, 0);
       io::write_image(ref.image, dir / (c.file + "_reference.png"));
-      sheet_images.push_back(downsample(ref.image, std::max(1, args->image / 256)));
+      tiles.push_back(tile_of(ref.image, factor, c.file + " reference", "tet-raycast (exact)"));
       std::vector<ComparisonRow> rows;
-      bool tile = false;
       for (std::size_t i = 0; i < c.settings.size(); ++i) {
         const auto& s = c.settings[i];
         std::optional<ComparisonRow> row = run(scene, ref, s, c.file + "_" + std::to_string(i));
         if (!row) continue;
-        if (!tile && (i == 1 || c.settings.size() <= 2)) {
-          sheet_images.push_back(downsample(row->result.image, std::max(1, args->image / 256)));
-          tile = true;
-        }
+        tiles.push_back(tile_of(row->result.image, factor, c.file + " " + row->label, figures_of(*row)));
         rows.push_back(std::move(*row));
       }
-      if (!tile) sheet_images.push_back(Image(sheet_images.back().width(), sheet_images.back().height(), glm::vec4(0.0f)));
       const std::string table = format_table(rows, "tet-raycast (exact)");
       std::cout << "\n== " << c.file << " ==\n" << table;
       markdown += "\n## " + c.file + " (structured mesh phantom " + std::to_string(mesh_size) + "^3 points, " +
@@ -199,10 +208,9 @@ void add_demo_command(CLI::App& app) {
       all[c.file] = rows_to_json(rows);
     }
     if (!skipped.empty()) markdown += "\n## Skipped on this machine\n\n" + skipped;
-    io::write_image(contact_sheet(sheet_images, 2), dir / "sheet.png");
-    markdown += "\n`sheet.png`: one row per mode (dvr, mip, iso, mesh dvr, mesh iso); left the reference "
-                "(raycast-analytic; tet-raycast for the mesh), right raycast step 0.25 (tet-slice step 0.25; "
-                "tet-iso).\n";
+    io::write_image(contact_sheet(tiles, 8), dir / "sheet.png");
+    markdown += "\n`sheet.png`: one labelled tile per setting, mode by mode (each mode's reference first), with "
+                "its median frame time and RMSE against the reference.\n";
     io::write_text_atomic(dir / "table.json", all.dump(2) + "\n");
     io::write_text_atomic(dir / "README.md", markdown);
     std::cout << "\nwrote " << (dir / "sheet.png").string() << ", tables and images in " << dir.string() << "\n";

@@ -24,6 +24,10 @@ int main(int argc, char** argv) {
   hvr::app::add_compare_command(app);
   hvr::app::add_info_command(app);
   hvr::app::add_demo_command(app);
+  hvr::app::add_pack_command(app);
+  hvr::app::add_slice_command(app);
+  hvr::app::add_stress_command(app);
+  hvr::app::add_bench_command(app);
   try {
     app.parse(argc, argv);
   } catch (const CLI::CallForHelp& e) {

@@ -14,11 +14,11 @@ void add_render_command(CLI::App& app) {
     std::string scene, output, method, help_method;
     std::vector<std::string> sets;
     int threads = 0, frames = 1;
-    bool stats = false;
+    bool stats = false, preview = false;
   };
   auto args = std::make_shared<Args>();
   auto* cmd = app.add_subcommand("render", "Render a scene with one method");
-  cmd->add_option("scene", args->scene, "Scene JSON file (omit for the built-in Marschner–Lobb scene)");
+  cmd->add_option("scene", args->scene, "Scene JSON file, or a .hvrl file (omit for the built-in Marschner–Lobb scene)");
   cmd->add_option("-o,--output", args->output, "Output image (.png 8-bit, .tif 16-bit, .exr float)");
   cmd->add_option("--method", args->method, "Method name (overrides the scene's method.name)");
   cmd->add_option("--set", args->sets, "Override a scene key: key.path=value (JSON value); repeatable")
@@ -28,12 +28,18 @@ void add_render_command(CLI::App& app) {
       ->check(CLI::Range(1, 1000));
   cmd->add_flag("--stats", args->stats, "Print frame statistics as JSON on stdout");
   cmd->add_option("--help-method", args->help_method, "Describe a method's options and exit");
+  cmd->add_flag("--preview", args->preview, ".hvrl: render from the positions alone (gradients estimated, no gradient blocks read)");
   cmd->callback([args] {
     if (!args->help_method.empty()) {
       std::cout << args->help_method << ":\n" << method_help(args->help_method);
       return;
     }
     if (args->output.empty() && !args->stats) throw InputError("render: give -o OUTPUT or --stats");
+    if (std::filesystem::path(args->scene).extension() == ".hvrl") {
+      render_packed(args->scene, args->output, args->sets, args->method, args->threads, args->frames, args->stats, args->preview);
+      return;
+    }
+    if (args->preview) throw InputError("render: --preview is for .hvrl files");
     Scene scene = load_scene_or_default(args->scene, args->sets);
     if (!args->method.empty()) scene.method_name = args->method;
     const int warmups = args->frames > 1 ? 2 : 0;

@@ -1,4 +1,5 @@
-add_executable(hvr_bench raycast_bench.cpp slice3d_bench.cpp hybrid_bench.cpp sweep_bench.cpp shearwarp_bench.cpp)
+add_executable(hvr_bench raycast_bench.cpp slice3d_bench.cpp hybrid_bench.cpp sweep_bench.cpp shearwarp_bench.cpp mip_cells_bench.cpp spherical_bench.cpp convolution_bench.cpp
+               stencil_clip_bench.cpp gl_iso_bench.cpp value_sorted_mip_bench.cpp mip_elimination_bench.cpp)
 target_link_libraries(hvr_bench PRIVATE hvr_sweep hvr_gl hvr_raycast hvr_voxellist hvr_core benchmark::benchmark)
 # The VolPack peer (libvolpack1-dev, installed by dev.sh): shearwarp and VolPack side by side.
 find_library(VOLPACK_LIBRARY volpack)

@@ -1,8 +1,8 @@
 add_library(hvr_core STATIC
   volume.cpp image.cpp transfer_function.cpp camera.cpp metrics.cpp scene.cpp renderer.cpp
-  json_reader.cpp memory_budget.cpp triangle_mesh.cpp clip_geometry.cpp tet_mesh.cpp
+  json_reader.cpp memory_budget.cpp triangle_mesh.cpp clip_geometry.cpp spherical_domain.cpp tet_mesh.cpp
   io/volume_io.cpp io/nifti.cpp io/nrrd.cpp io/raw.cpp io/vtk_legacy.cpp io/image_io.cpp io/mesh_io.cpp io/tet_mesh_io.cpp
-  io/vtk_unstructured.cpp io/tetgen.cpp io/gmsh.cpp io/vtu.cpp
+  io/vtk_unstructured.cpp io/tetgen.cpp io/gmsh.cpp io/vtu.cpp image_filters.cpp
   phantoms/phantoms.cpp phantoms/tet_phantoms.cpp)
 target_include_directories(hvr_core PUBLIC ${PROJECT_SOURCE_DIR})
 # TetGen (libtet1.5-dev) makes the delaunay-ball mesh phantom; only core/phantoms/tet_phantoms.cpp

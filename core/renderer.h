@@ -34,6 +34,9 @@ class Renderer {
   virtual Image render(const View& view, FrameStats& stats) = 0;  // one frame for one view
   // What prepare() built, by name (e.g. {"extracted voxels", 1.2e6}); empty for most methods.
   virtual std::vector<std::pair<std::string, double>> prepare_stats() const { return {}; }
+  // Bytes of what the method built for the scene and holds (textures, RenderLists, grid copies,
+  // indices), as `hvr bench` reports it; 0 where a method does not count it.
+  virtual std::uint64_t memory_bytes() const { return 0; }
 };
 
 // A method's own options: the scene's "method" object less "name", plus the run's settings.

@@ -51,6 +51,20 @@ void read_volume_section(Scene& scene, JsonReader volume, const std::filesystem:
   const bool has_file = volume.has("file"), has_phantom = volume.has("phantom");
   if (has_file == has_phantom)
     throw InputError(scene.file + ": volume: give exactly one of \"file\" or \"phantom\"");
+  std::optional<SphericalDomain> shell;
+  if (volume.has("spherical")) {
+    auto sph = volume.object("spherical");
+    SphericalDomain d;
+    d.longitude = read_vector<2>(sph, "longitude", d.longitude, -180.0, 180.0);
+    d.latitude = read_vector<2>(sph, "latitude", d.latitude, -90.0, 90.0);
+    d.radius = read_vector<2>(sph, "radius", d.radius, 0.0, 1e12);
+    d.center = read_vector<3>(sph, "center", d.center);
+    if (!(d.longitude.y > d.longitude.x)) sph.fail("longitude", "needs low < high");
+    if (!(d.latitude.y > d.latitude.x)) sph.fail("latitude", "needs low < high");
+    if (!(d.radius.y > d.radius.x)) sph.fail("radius", "needs inner < outer");
+    sph.finish();
+    shell = d;
+  }
   std::optional<ValueWindow> window;
   if (has_file) {
     std::filesystem::path path = volume.string("file", "");
@@ -71,10 +85,12 @@ void read_volume_section(Scene& scene, JsonReader volume, const std::filesystem:
   } else {
     const std::string name = volume.string("phantom", "");
     const int size = volume.integer("size", 41, 2, 1024);
-    auto ph = phantoms::make_phantom(name, size, scene.file + ": volume.phantom");
+    auto ph = phantoms::make_phantom(name, size, scene.file + ": volume.phantom", shell);
+    scene.spherical = ph.spherical;
     window = ph.window;
     scene.volume_name = name;
-    scene.analytic = ph.field;
+    // A Cartesian phantom put on a shell is data there, like a file: its function is not the field.
+    scene.analytic = ph.spherical || !shell ? ph.field : nullptr;
     if (ph.labels) scene.labels = std::make_shared<Volume>(std::move(*ph.labels));
     scene.volume = std::make_shared<Volume>(std::move(ph.volume));
   }
@@ -84,19 +100,9 @@ void read_volume_section(Scene& scene, JsonReader volume, const std::filesystem:
     window = ValueWindow{r.x, r.y};
   }
   scene.window = *window;
-  if (volume.has("spherical")) {
-    auto sph = volume.object("spherical");
-    SphericalDomain d;
-    d.longitude = read_vector<2>(sph, "longitude", d.longitude, -180.0, 180.0);
-    d.latitude = read_vector<2>(sph, "latitude", d.latitude, -90.0, 90.0);
-    d.radius = read_vector<2>(sph, "radius", d.radius, 0.0, 1e12);
-    d.center = read_vector<3>(sph, "center", d.center);
-    if (!(d.longitude.y > d.longitude.x)) sph.fail("longitude", "needs low < high");
-    if (!(d.latitude.y > d.latitude.x)) sph.fail("latitude", "needs low < high");
-    if (!(d.radius.y > d.radius.x)) sph.fail("radius", "needs inner < outer");
-    sph.finish();
-    scene.spherical = d;
-  }
+  // A file's grid is placed on the given shell; a spherical phantom has its own, or samples the given one.
+  if (shell) scene.spherical = shell;
+  if (scene.spherical) check_spherical_grid(*scene.spherical, scene.volume->dims(), scene.file + ": volume.spherical");
   volume.finish();
 }
 
@@ -282,7 +288,10 @@ Scene parse_scene(const nlohmann::json& doc, const std::string& file, const std:
   auto tf = root.object("transfer_function");
   scene.transfer_function = read_transfer_function(tf);
   scene.reference_length = tf.number(
-      "reference_length", scene.volume ? scene.volume->min_spacing() : mesh_reference_length(*scene.mesh), 1e-12, 1e12);
+      "reference_length",
+      scene.spherical ? spherical_reference_length(*scene.spherical, scene.volume->dims())
+      : scene.volume  ? scene.volume->min_spacing() : mesh_reference_length(*scene.mesh),
+      1e-12, 1e12);
   if (!(scene.reference_length > 0.0)) tf.fail("reference_length", "must be positive");
   tf.finish();
 

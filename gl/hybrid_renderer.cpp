@@ -144,6 +144,7 @@ void HybridRenderer::prepare(const Scene& scene) {
                      "first and last material)");
   empty_domain_ = glm::any(glm::lessThan(volume.dims(), glm::ivec3(2)));
   grid_.reset();
+  texture_bytes_ = 0;
   if (empty_domain_) return;
   const glm::ivec3 d = volume.dims();
   const int limit = context_->info().max_3d_texture_size;
@@ -165,6 +166,7 @@ void HybridRenderer::prepare(const Scene& scene) {
     glTexImage3D(GL_TEXTURE_3D, 0, GL_R8, d.x, d.y, d.z, 0, GL_RED, GL_UNSIGNED_BYTE, q.data());
     set_texture_parameters(GL_TEXTURE_3D, GL_LINEAR);
     check("hybrid: upload the 8-bit volume");
+    texture_bytes_ += s.size();
   }
   if (options_.culling == HybridCulling::kConservative) {
     const std::vector<std::uint8_t> ranges = dilated_cell_ranges(s, d);
@@ -173,7 +175,11 @@ void HybridRenderer::prepare(const Scene& scene) {
     glTexImage3D(GL_TEXTURE_3D, 0, GL_RG8, d.x - 1, d.y - 1, d.z - 1, 0, GL_RG, GL_UNSIGNED_BYTE, ranges.data());
     set_texture_parameters(GL_TEXTURE_3D, GL_NEAREST);
     check("hybrid: upload the range texture");
+    texture_bytes_ += ranges.size();  // RG8: the (lo, hi) pair of each cell
   }
+  // update_tables()' tables, one frame's: 256 x 256 or 256 R8 texels, and the preview's RGBA32F table.
+  texture_bytes_ += options_.culling == HybridCulling::kConservative ? 256 * 256 : 256;
+  if (options_.preview && scene.mode != Mode::kIso) texture_bytes_ += 4096 * sizeof(glm::vec4);
 }
 
 // The tables that depend on the transfer function or the iso-value, rebuilt every frame (well

@@ -59,6 +59,8 @@ class HybridRenderer final : public Renderer {
   // function or the iso-value: changing them needs no prepare.
   void prepare(const Scene& scene) override;
   Image render(const View& view, FrameStats& stats) override;
+  // The textures and tables, and the ray caster's grid.
+  std::uint64_t memory_bytes() const override { return texture_bytes_ + (grid_ ? grid_->memory_bytes() : 0); }
 
   // The limits of the last frame (tests, depth-precision measurements).
   const RayLimits& last_limits() const { return limits_; }
@@ -87,6 +89,7 @@ class HybridRenderer final : public Renderer {
   raycast::MarchSettings settings_;
   RayLimits limits_;
   bool empty_domain_ = false;
+  std::uint64_t texture_bytes_ = 0;  // the textures prepare() uploads and the tables the frames do
 };
 
 void register_hybrid_method();

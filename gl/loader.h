@@ -81,6 +81,7 @@
   X(glGetUniformLocation, PFNGLGETUNIFORMLOCATIONPROC)                       \
   X(glUniform1i, PFNGLUNIFORM1IPROC)                                         \
   X(glUniform1f, PFNGLUNIFORM1FPROC)                                         \
+  X(glUniform1fv, PFNGLUNIFORM1FVPROC)                                       \
   X(glUniform3f, PFNGLUNIFORM3FPROC)                                         \
   X(glUniform4f, PFNGLUNIFORM4FPROC)                                         \
   X(glUniformMatrix4fv, PFNGLUNIFORMMATRIX4FVPROC)                           \
@@ -97,7 +98,10 @@
   X(glCullFace, PFNGLCULLFACEPROC)                                           \
   X(glDrawElements, PFNGLDRAWELEMENTSPROC)                                   \
   X(glClearBufferfv, PFNGLCLEARBUFFERFVPROC)                                 \
-  X(glClearBufferfi, PFNGLCLEARBUFFERFIPROC)
+  X(glClearBufferfi, PFNGLCLEARBUFFERFIPROC)                                 \
+  X(glClearBufferiv, PFNGLCLEARBUFFERIVPROC)                                 \
+  X(glScissor, PFNGLSCISSORPROC)                                             \
+  X(glGetFramebufferAttachmentParameteriv, PFNGLGETFRAMEBUFFERATTACHMENTPARAMETERIVPROC)
 
 namespace hvr::gl {
 
@@ -186,6 +190,7 @@ void load_functions(GetProcAddress get_proc, const std::string& context_name);
 #define glGetUniformLocation ::hvr::gl::hvr_glGetUniformLocation
 #define glUniform1i ::hvr::gl::hvr_glUniform1i
 #define glUniform1f ::hvr::gl::hvr_glUniform1f
+#define glUniform1fv ::hvr::gl::hvr_glUniform1fv
 #define glUniform3f ::hvr::gl::hvr_glUniform3f
 #define glUniform4f ::hvr::gl::hvr_glUniform4f
 #define glUniformMatrix4fv ::hvr::gl::hvr_glUniformMatrix4fv
@@ -203,3 +208,6 @@ void load_functions(GetProcAddress get_proc, const std::string& context_name);
 #define glDrawElements ::hvr::gl::hvr_glDrawElements
 #define glClearBufferfv ::hvr::gl::hvr_glClearBufferfv
 #define glClearBufferfi ::hvr::gl::hvr_glClearBufferfi
+#define glClearBufferiv ::hvr::gl::hvr_glClearBufferiv
+#define glScissor ::hvr::gl::hvr_glScissor
+#define glGetFramebufferAttachmentParameteriv ::hvr::gl::hvr_glGetFramebufferAttachmentParameteriv

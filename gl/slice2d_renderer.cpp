@@ -58,6 +58,7 @@ void Slice2dRenderer::prepare(const Scene& scene) {
   require_support(scene, name(), {});
   context_->make_current();
   scene_ = &scene;
+  memory_bytes_ = 0;
   const Volume& volume = *scene.volume;
   if (scene.mode == Mode::kIso)
     throw InputError(scene.file + ": mode: slice2d renders dvr and mip (iso-surfaces are gl-iso's)");
@@ -110,16 +111,20 @@ void Slice2dRenderer::prepare(const Scene& scene) {
       }
       set_texture_parameters(GL_TEXTURE_2D_ARRAY, GL_LINEAR);  // bilinear within a layer only
       check(what + " stack " + std::string(1, "xyz"[axis]));
+      const std::uint64_t texels = static_cast<std::uint64_t>(w) * h * layers;
+      memory_bytes_ += texels * (floats ? 4 : volume.type() == ScalarType::kUint8 ? 1 : 2);
       if (scene.shading.enabled) {
         const auto g = stack_layout(block_g.data(), n, axis);
         glBindTexture(GL_TEXTURE_2D_ARRAY, bricks_[bi].gradient_stacks[axis].id());
         glTexImage3D(GL_TEXTURE_2D_ARRAY, 0, GL_RGB32F, w, h, layers, 0, GL_RGB, GL_FLOAT, g.data());
         set_texture_parameters(GL_TEXTURE_2D_ARRAY, GL_LINEAR);
         check(what + " gradient stack " + std::string(1, "xyz"[axis]));
+        memory_bytes_ += texels * sizeof(glm::vec3);
       }
     }
   }
   upload_transfer_function(transfer_function_, scene.transfer_function, options_.tf_size);
+  memory_bytes_ += static_cast<std::uint64_t>(options_.tf_size) * sizeof(glm::vec4);  // RGBA32F
 }
 
 Image Slice2dRenderer::render(const View& view, FrameStats& stats) {

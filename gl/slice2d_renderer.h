@@ -32,6 +32,7 @@ class Slice2dRenderer final : public Renderer {
   std::string_view name() const override { return "slice2d"; }
   void prepare(const Scene& scene) override;  // three stacks; gradient stacks only if shaded
   Image render(const View& view, FrameStats& stats) override;
+  std::uint64_t memory_bytes() const override { return memory_bytes_; }  // stacks and the table
 
  private:
   std::shared_ptr<Context> context_;          // first member: created first, destroyed last
@@ -52,6 +53,7 @@ class Slice2dRenderer final : public Renderer {
   Buffer vertices_;
   float value_scale_ = 1.0f, value_offset_ = 0.0f;
   bool empty_domain_ = false;
+  std::uint64_t memory_bytes_ = 0;           // texture bytes prepare() uploaded
 };
 
 void register_methods_2d();

@@ -13,7 +13,9 @@
 #include "gl/bricks.h"
 #include "gl/compositing.h"
 #include "gl/errors.h"
+#include "gl/gl_iso_renderer.h"
 #include "gl/shaders.h"
+#include "gl/spherical_slicer.h"
 #include "gl/hybrid_renderer.h"
 #include "gl/slice2d_renderer.h"
 #include "gl/tet_iso_renderer.h"
@@ -39,12 +41,24 @@ Slice3dOptions parse_slice3d_options(const MethodOptions& options) {
 Slice3dRenderer::Slice3dRenderer(const Slice3dOptions& options)
     : context_(shared_context(options.context)), options_(options) {}
 
+Slice3dRenderer::~Slice3dRenderer() = default;  // here, where SphericalSlicer is complete
+
 
 void Slice3dRenderer::prepare(const Scene& scene) {
   require_input(scene, name(), false);
-  require_support(scene, name(), {});
+  require_support(scene, name(), {.clip = true, .spherical = true});
+  memory_bytes_ = 0;
+  if (scene.spherical) {  // a volume on a spherical shell: the pixel-texture slicer (docs/spherical.md)
+    context_->make_current();
+    scene_ = &scene;
+    if (!spherical_) spherical_ = std::make_unique<SphericalSlicer>(*context_, options_);
+    spherical_->prepare(scene);
+    return;
+  }
+  spherical_.reset();
   context_->make_current();
   scene_ = &scene;
+  clip_.reset();
   const Volume& volume = *scene.volume;
   empty_domain_ = glm::any(glm::lessThan(volume.dims(), glm::ivec3(2)));
   if (scene.mode == Mode::kIso)
@@ -105,20 +119,29 @@ void Slice3dRenderer::prepare(const Scene& scene) {
     }
     set_texture_parameters(GL_TEXTURE_3D, GL_LINEAR);
     check(what);
+    const std::uint64_t texels = static_cast<std::uint64_t>(n.x) * n.y * n.z;
+    memory_bytes_ += texels * (pre ? sizeof(glm::vec4) : floats ? 4 : volume.type() == ScalarType::kUint8 ? 1 : 2);
     if (scene.shading.enabled) {  // the gradient texture exists only when something is shaded
       const auto g = extract(gradients.data());
       glBindTexture(GL_TEXTURE_3D, brick.gradient.id());
       glTexImage3D(GL_TEXTURE_3D, 0, GL_RGB32F, n.x, n.y, n.z, 0, GL_RGB, GL_FLOAT, g.data());
       set_texture_parameters(GL_TEXTURE_3D, GL_LINEAR);
       check(what + " gradients");
+      memory_bytes_ += texels * sizeof(glm::vec3);
     }
     bricks_.push_back(std::move(brick));
   }
   upload_transfer_function(transfer_function_, scene.transfer_function, options_.tf_size);
+  memory_bytes_ += static_cast<std::uint64_t>(options_.tf_size) * sizeof(glm::vec4);  // RGBA32F
+  if (scene.clip) {
+    clip_.emplace();
+    clip_->prepare(*scene.clip);
+  }
 }
 
 Image Slice3dRenderer::render(const View& view, FrameStats& stats) {
   HVR_CHECK(scene_ != nullptr);
+  if (spherical_) return spherical_->render(view, stats);
   context_->make_current();
   const Scene& scene = *scene_;
   if (empty_domain_) return Image(view.width, view.height, scene.background);
@@ -161,6 +184,15 @@ Image Slice3dRenderer::render(const View& view, FrameStats& stats) {
   glBindBuffer(GL_ARRAY_BUFFER, vertices_.id());
   glEnableVertexAttribArray(0);
   glVertexAttribPointer(0, 3, GL_FLOAT, GL_FALSE, 3 * sizeof(float), nullptr);
+  // Clipping draws slice by slice, each after its stencil passes (004 §2.1); with a clip the
+  // fragment count includes the stencil passes' fragments.
+  if (clip_) clip_->begin_frame(glm::mat4(view.clip_from_view * view.view_from_world));
+  struct SliceRange {
+    double offset;
+    GLint first;
+    GLsizei count;
+  };
+  std::vector<SliceRange> ranges;
 
   std::size_t triangles = 0;
   Query fragments;  // fragments that reached blending, for FrameStats and the fill-rate comparison
@@ -172,8 +204,13 @@ Image Slice3dRenderer::render(const View& view, FrameStats& stats) {
     const glm::dvec3 blo = boxes.lo, clo = boxes.cut_lo, chi = boxes.cut_hi;
     set_brick_uniforms(p, volume, grid_.extents[index]);
     vertices.clear();
-    for (const double c : view_slice_offsets(clo, chi, view, step))  // back to front
+    ranges.clear();
+    for (const double c : view_slice_offsets(clo, chi, view, step)) {  // back to front
+      const std::size_t before = vertices.size();
       append_plane_polygon(clo, chi, view.forward, c, view.right, view.up, vertices);
+      if (clip_ && vertices.size() > before)
+        ranges.push_back({c, static_cast<GLint>(before / 3), static_cast<GLsizei>((vertices.size() - before) / 3)});
+    }
     if (vertices.empty()) continue;
     // World -> this brick's texture coordinates: voxel centres on texel centres.
     const glm::dvec3 n(brick.hi - brick.lo + 1);
@@ -188,9 +225,34 @@ Image Slice3dRenderer::render(const View& view, FrameStats& stats) {
     glActiveTexture(GL_TEXTURE3);
     glBindTexture(GL_TEXTURE_3D, brick.classified.id());
     glBufferData(GL_ARRAY_BUFFER, static_cast<GLsizeiptr>(vertices.size() * sizeof(float)), vertices.data(), GL_STREAM_DRAW);
-    glDrawArrays(GL_TRIANGLES, 0, static_cast<GLsizei>(vertices.size() / 3));
+    if (!clip_) {
+      glDrawArrays(GL_TRIANGLES, 0, static_cast<GLsizei>(vertices.size() / 3));
+    } else {
+      // The slice plane dot(forward, x) = c, positive behind it (away from the eye). A run of
+      // slices that miss the geometry's bounding box has empty cross-sections: no stencil, one draw
+      // (or none, keeping the inside).
+      auto plane = [&](const SliceRange& r) { return glm::dvec4(view.forward, -r.offset); };
+      for (std::size_t i = 0; i < ranges.size();) {
+        const bool crosses = clip_->crosses(plane(ranges[i]));
+        std::size_t j = i + 1;
+        while (!crosses && j < ranges.size() && !clip_->crosses(plane(ranges[j]))) ++j;
+        const GLint first = ranges[i].first;
+        const GLsizei count = ranges[j - 1].first + ranges[j - 1].count - first;
+        if (crosses) {
+          const float* polygon = &vertices[3 * static_cast<std::size_t>(first)];
+          clip_->mark(plane(ranges[i]), clip_->window_bounds(polygon, static_cast<std::size_t>(count)));
+          clip_->restrict_to_kept();
+          glDrawArrays(GL_TRIANGLES, first, count);
+        } else if (!clip_->keep_inside()) {
+          clip_->end();
+          glDrawArrays(GL_TRIANGLES, first, count);
+        }
+        i = j;
+      }
+    }
     triangles += vertices.size() / 9;
   }
+  if (clip_) clip_->end();
   return finish_frame(fragments, target, scene, start,
                       "slice3d: draw " + std::to_string(triangles) + " triangles in " + std::to_string(bricks_.size()) + " bricks", stats);
 }
@@ -200,6 +262,7 @@ void register_methods() {
   register_hybrid_method();
   register_tet_iso_method();
   register_tet_slice_method();
+  register_gl_iso_method();
   register_method("slice3d",
                   "View-aligned 3D-texture slicing (OpenGL).\n"
                   "  step       slice spacing in reference lengths (default 0.5)\n"

@@ -11,8 +11,11 @@
 #include "gl/framebuffer.h"
 #include "gl/objects.h"
 #include "gl/shaders.h"
+#include "gl/stencil_clip.h"
 
 namespace hvr::gl {
+
+class SphericalSlicer;  // gl/spherical_slicer.h
 
 struct Slice3dOptions {
   double step = 0.5;                       // slice spacing in reference lengths
@@ -30,9 +33,12 @@ Slice3dOptions parse_slice3d_options(const MethodOptions& options);
 class Slice3dRenderer final : public Renderer {
  public:
   explicit Slice3dRenderer(const Slice3dOptions& options);
+  ~Slice3dRenderer() override;
   std::string_view name() const override { return "slice3d"; }
   void prepare(const Scene& scene) override;   // volume texture; gradient texture only if shaded
   Image render(const View& view, FrameStats& stats) override;
+  // The bricks' textures and the transfer-function table (0 for a spherical volume's slicer).
+  std::uint64_t memory_bytes() const override { return memory_bytes_; }
 
  private:
   std::shared_ptr<Context> context_;           // first member: created first, destroyed last
@@ -56,6 +62,11 @@ class Slice3dRenderer final : public Renderer {
   Buffer vertices_;
   float value_scale_ = 1.0f, value_offset_ = 0.0f;
   bool empty_domain_ = false;
+  std::uint64_t memory_bytes_ = 0;            // texture bytes prepare() uploaded
+  // The scene's clip geometry in the stencil buffer (docs/stencil-clip.md); only when it has one.
+  std::optional<StencilClip> clip_;
+  // A volume on a spherical shell is drawn by its own slicer (docs/spherical.md); only then.
+  std::unique_ptr<SphericalSlicer> spherical_;
 };
 
 void register_methods();

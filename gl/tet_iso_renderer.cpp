@@ -289,6 +289,12 @@ void TetIsoRenderer::prepare(const Scene& scene) {
   scene_ = &scene;
 }
 
+std::uint64_t TetIsoRenderer::memory_bytes() const {
+  return vertex_bytes_ + values_.size() * sizeof(float) + cells_.size() * sizeof(cells_[0]) +
+         (index_ ? index_->encoded_bytes() : 0) +
+         (selected_.size() + back_faces_.size() + front_faces_.size()) * sizeof(std::uint32_t);
+}
+
 std::vector<std::pair<std::string, double>> TetIsoRenderer::prepare_stats() const {
   std::vector<std::pair<std::string, double>> s = {{"cells", static_cast<double>(cells_.size())},
                                                    {"vertex buffer bytes", static_cast<double>(vertex_bytes_)}};

@@ -48,6 +48,8 @@ class TetIsoRenderer final : public Renderer {
   void prepare(const Scene& scene) override;
   Image render(const View& view, FrameStats& stats) override;
   std::vector<std::pair<std::string, double>> prepare_stats() const override;
+  // The vertex buffer, the scalars and cells, the interval index, and the last frame's face lists.
+  std::uint64_t memory_bytes() const override;
 
  private:
   struct Targets;                            // the frame's textures and framebuffers

@@ -44,6 +44,10 @@ class TetSliceRenderer final : public Renderer {
   void prepare(const Scene& scene) override;
   Image render(const View& view, FrameStats& stats) override;
   std::vector<std::pair<std::string, double>> prepare_stats() const override;
+  // What prepare() built, and the last frame's per-slice and active cell lists.
+  std::uint64_t memory_bytes() const override {
+    return prepared_bytes_ + lists_.memory_bytes() + active_.memory_bytes();
+  }
 
  private:
   // One mesh vertex in view space for this frame: x, y along the view's right and up, depth

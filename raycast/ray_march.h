@@ -53,6 +53,10 @@ class GridField {
   bool has_gradients() const { return !gradients_.empty(); }
   void corners(const glm::ivec3& cell, CellCorners& out) const;
   const std::vector<float>& samples() const { return s_; }
+  // Bytes held: the normalised samples, the gradients and the block map, where built.
+  std::uint64_t memory_bytes() const {
+    return s_.size() * sizeof(float) + gradients_.size() * sizeof(glm::vec3) + empty_.size();
+  }
 
   // Empty-space skipping: blocks of kBlock^3 cells whose value range has zero opacity.
   static constexpr int kBlock = 8;
@@ -96,6 +100,11 @@ struct MarchSettings {
   glm::vec3 light_to_world{0.0f, 0.0f, 1.0f};  // unit direction toward the light, world
   float iso_value = 0.5f;
   glm::vec3 iso_color{0.9f};
+  // The scene's clip geometry (docs/stencil-clip.md): a sample at index-space p counts only when
+  // the geometry keeps the world point world_origin + p * world_spacing. Null: nothing is clipped.
+  const ClipGeometry* clip = nullptr;
+  glm::dvec3 world_origin{0.0}, world_spacing{1.0};
+  bool kept(const glm::dvec3& p) const { return clip == nullptr || clip->keeps(world_origin + p * world_spacing); }
 };
 
 // Phong with the documented rules (docs/optical-model.md): two-sided (the normal is flipped
@@ -113,7 +122,8 @@ glm::vec4 march_dvr(const Field& field, const TransferFunction& tf, const IndexR
                     const MarchSettings& s, std::uint64_t& samples, Span active = Span::everything());
 
 // Maximum of the normalised scalar at the same lattice samples (plus the span's ends); the
-// continuous field's MIP (the grid's is exact per cell, max_intensity_grid).
+// continuous field's MIP (the grid's is exact per cell, max_intensity_grid), and any field's MIP
+// under a clip: only kept samples count, -1 when none is kept.
 template <class Field>
 float march_mip(const Field& field, const IndexRay& ray, Span span, const MarchSettings& s,
                 std::uint64_t& samples);
@@ -143,6 +153,16 @@ std::optional<double> first_hit_grid(const GridField& field, const IndexRay& ray
 // Same for a continuous field: lattice samples, then bisection of the bracketing step.
 std::optional<double> first_hit_analytic(const AnalyticFieldSampler& field, const IndexRay& ray, Span span,
                                          const MarchSettings& s, std::uint64_t& samples);
+
+// The iso-surface under s.clip (docs/stencil-clip.md). Samples: the span's ends and the lattice
+// points between them; `start_inside` is the state at the ray's entry into the domain, clipped
+// or not. Between two kept samples, search(Span) finds the first change away from that state
+// (exact per cell on a grid, bisection for a continuous field). Where the ray enters the kept
+// region (a clipped sample, then a kept one) with the state changed, the hit is the clip
+// boundary, found by bisection of kept() between the two: the cut-open surface's cap.
+template <class Field, class Search>
+std::optional<double> first_hit_clipped(const Field& field, const IndexRay& ray, Span span, const MarchSettings& s,
+                                        bool start_inside, Search&& search, std::uint64_t& samples);
 
 // ---- implementation of the inline functions and templates ----
 
@@ -227,8 +247,10 @@ glm::vec4 march_dvr(const Field& field, const TransferFunction& tf, const IndexR
   // A sample standing for a partial length (the chord's ends) takes the exact correction.
   auto partial = [&](double t, double length) {
     if (!active.contains(t)) return;
+    const glm::dvec3 p = ray.origin + t * ray.direction;
+    if (!s.kept(p)) return;  // clipped: transparent
     ++samples;
-    const glm::vec4 c = classify(field, tf, ray.origin + t * ray.direction, s, to_viewer);
+    const glm::vec4 c = classify(field, tf, p, s, to_viewer);
     acc += (1.0f - acc.a) * associated_segment(c, static_cast<float>(length) * inv_ref);
   };
   if (k_first > k_last) {  // no lattice point inside: one sample for the whole (short) span
@@ -262,6 +284,7 @@ glm::vec4 march_dvr(const Field& field, const TransferFunction& tf, const IndexR
         check_blocks_from = exit;  // look again once the ray has left this block
       }
     }
+    if (!s.kept(p)) continue;  // clipped: transparent
     ++n;
     const glm::vec4 c = classify(field, tf, p, s, to_viewer);
     if (c.a > 0.0f) a += (1.0f - a.a) * s.full_step.segment(c);
@@ -276,13 +299,16 @@ template <class Field>
 float march_mip(const Field& field, const IndexRay& ray, Span span, const MarchSettings& s,
                 std::uint64_t& samples) {
   if (span.empty()) return -1.0f;
-  float m = std::max(field.sample(ray.origin + span.t_in * ray.direction),
-                     field.sample(ray.origin + span.t_out * ray.direction));
-  samples += 2;
-  for (double k = std::ceil(span.t_in / s.step); k * s.step <= span.t_out; k += 1.0) {
-    m = std::max(m, field.sample(ray.origin + (k * s.step) * ray.direction));
+  float m = -1.0f;
+  auto take = [&](double t) {
+    const glm::dvec3 p = ray.origin + t * ray.direction;
+    if (!s.kept(p)) return;  // clipped: ignored
+    m = std::max(m, field.sample(p));
     ++samples;
-  }
+  };
+  take(span.t_in);
+  take(span.t_out);
+  for (double k = std::ceil(span.t_in / s.step); k * s.step <= span.t_out; k += 1.0) take(k * s.step);
   return m;
 }
 
@@ -318,6 +344,39 @@ float march_lmip(const Field& field, const IndexRay& ray, Span span, const March
     }
   });
   return climbing ? climb : maximum;
+}
+
+template <class Field, class Search>
+std::optional<double> first_hit_clipped(const Field& field, const IndexRay& ray, Span span, const MarchSettings& s,
+                                        bool start_inside, Search&& search, std::uint64_t& samples) {
+  if (span.empty()) return std::nullopt;
+  std::optional<double> hit;
+  bool first = true, prev_kept = false;
+  double prev_t = span.t_in;
+  detail::for_each_sample(span, s.step, [&](double t) {
+    if (hit) return;
+    const glm::dvec3 p = ray.origin + t * ray.direction;
+    const bool kept = s.kept(p);
+    if (!first && kept) {
+      if (prev_kept) {
+        hit = search(Span{prev_t, t});
+      } else {
+        ++samples;
+        if (inside_iso(field.sample(p), s.iso_value) != start_inside) {
+          double a = prev_t, b = t;  // a clipped, b kept
+          for (int it = 0; it < 60; ++it) {
+            const double m = 0.5 * (a + b);
+            if (s.kept(ray.origin + m * ray.direction)) b = m; else a = m;
+          }
+          hit = b;
+        }
+      }
+    }
+    first = false;
+    prev_t = t;
+    prev_kept = kept;
+  });
+  return hit;
 }
 
 template <class Field>

@@ -212,6 +212,11 @@ MarchSettings make_march_settings(const Scene& scene, double step, double early_
   s.phong = scene.shading;
   s.iso_value = scene.iso_value;
   s.iso_color = scene.iso_color;
+  if (scene.clip && scene.volume) {
+    s.clip = &*scene.clip;
+    s.world_origin = scene.volume->origin();
+    s.world_spacing = scene.volume->spacing();
+  }
   return s;
 }
 
@@ -231,8 +236,17 @@ StructuredRaycaster::StructuredRaycaster(const RaycastOptions& options, bool ana
 
 void StructuredRaycaster::prepare(const Scene& scene) {
   require_input(scene, name(), false);
-  require_support(scene, name(), {.local_mip = true, .clip = false, .spherical = false});
+  require_support(scene, name(), {.local_mip = true, .clip = true, .spherical = true});
+  if (scene.clip && (scene.mode == Mode::kLmip || scene.mode == Mode::kDmip))
+    throw InputError(scene.file + ": clip: " + std::string(name()) + " clips modes dvr, mip and iso, not " +
+                     std::string(to_string(scene.mode)));
   scene_ = &scene;
+  spherical_.reset();
+  if (scene.spherical) {  // a shell: world-space fields and their own march (docs/spherical.md)
+    spherical_ = std::make_unique<SphericalRaycaster>(scene, analytic_, options_.step, options_.early_termination,
+                                                      options_.threads);
+    return;
+  }
   const Volume& volume = *scene.volume;
   origin_ = volume.origin();
   spacing_ = volume.spacing();
@@ -274,7 +288,9 @@ glm::vec4 trace_ray(const Field& field, const TraceSetup& setup, const Ray& worl
       break;
     case Mode::kMip: {
       float m;
-      if constexpr (std::is_same_v<Field, GridField>) m = max_intensity_grid(field, ray, span, work);
+      // Under a clip the grid's MIP, too, is taken at the kept lattice samples (docs/stencil-clip.md).
+      if constexpr (std::is_same_v<Field, GridField>)
+        m = settings.clip ? march_mip(field, ray, span, settings, work) : max_intensity_grid(field, ray, span, work);
       else m = march_mip(field, ray, span, settings, work);
       if (m >= 0.0f) {
         const glm::vec4 tf = scene.transfer_function.evaluate(m);
@@ -304,7 +320,28 @@ glm::vec4 trace_ray(const Field& field, const TraceSetup& setup, const Ray& worl
     }
     case Mode::kIso: {
       std::optional<double> t;
-      if constexpr (std::is_same_v<Field, GridField>) {
+      if (settings.clip) {
+        if (!span.empty()) {
+          const float iso = settings.iso_value;
+          const bool inside = inside_iso(field.sample(ray.origin + span.t_in * ray.direction), iso);
+          if constexpr (std::is_same_v<Field, GridField>) {
+            t = first_hit_clipped(field, ray, span, settings, inside, [&](Span segment) {
+              return first_hit_grid(field, ray, segment, iso, work, inside);
+            }, work);
+          } else {
+            t = first_hit_clipped(field, ray, span, settings, inside, [&](Span segment) -> std::optional<double> {
+              auto at = [&](double u) { ++work; return inside_iso(field.sample(ray.origin + u * ray.direction), iso); };
+              if (at(segment.t_out) == inside) return std::nullopt;
+              double a = segment.t_in, b = segment.t_out;
+              for (int it = 0; it < 60; ++it) {
+                const double m = 0.5 * (a + b);
+                if (at(m) == inside) a = m; else b = m;
+              }
+              return b;
+            }, work);
+          }
+        }
+      } else if constexpr (std::is_same_v<Field, GridField>) {
         if (!span.empty()) {
           // The search starts where `active` does, from the state at the ray's entry.
           const bool inside = inside_iso(field.sample(ray.origin + span.t_in * ray.direction), settings.iso_value);
@@ -333,6 +370,7 @@ template glm::vec4 trace_ray<AnalyticFieldSampler>(const AnalyticFieldSampler&, 
 
 Image StructuredRaycaster::render(const View& view, FrameStats& stats) {
   HVR_CHECK(scene_ != nullptr);
+  if (spherical_) return spherical_->render(view, stats);
   const auto start = std::chrono::steady_clock::now();
   Image image(view.width, view.height, scene_->background);
   if (empty_domain_) {

@@ -7,6 +7,7 @@
 
 #include "core/renderer.h"
 #include "raycast/ray_march.h"
+#include "raycast/spherical_field.h"
 
 namespace hvr::raycast {
 
@@ -49,6 +50,8 @@ class StructuredRaycaster final : public Renderer {
   std::string_view name() const override { return analytic_ ? "raycast-analytic" : "raycast"; }
   void prepare(const Scene& scene) override;
   Image render(const View& view, FrameStats& stats) override;
+  // The grid copy (and its gradients and block map); the analytic variant holds none.
+  std::uint64_t memory_bytes() const override { return grid_ ? grid_->memory_bytes() : 0; }
 
  private:
   RaycastOptions options_;
@@ -59,6 +62,7 @@ class StructuredRaycaster final : public Renderer {
   std::optional<AnalyticFieldSampler> continuous_;
   glm::dvec3 origin_{0.0}, spacing_{1.0};
   bool empty_domain_ = false;
+  std::unique_ptr<SphericalRaycaster> spherical_;  // set for a volume on a spherical shell
 };
 
 // Registers raycast and raycast-analytic with make_renderer.

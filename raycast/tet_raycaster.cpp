@@ -391,12 +391,15 @@ void TetRaycaster::prepare(const Scene& scene) {
   settings_ = make_march_settings(scene, 1.0, options_.early_termination);
 }
 
+std::uint64_t TetRaycaster::memory_bytes() const {
+  return bvh_.memory_bytes() + planes_.memory_bytes() + cells_.size() * sizeof(CellLinear) +
+         vertex_gradients_.size() * sizeof(glm::dvec3);
+}
+
 std::vector<std::pair<std::string, double>> TetRaycaster::prepare_stats() const {
-  const double bytes = static_cast<double>(bvh_.memory_bytes() + planes_.memory_bytes() + cells_.size() * sizeof(CellLinear) +
-                                           vertex_gradients_.size() * sizeof(glm::dvec3));
   return {{"bvh nodes", static_cast<double>(bvh_.node_count())},
           {"bvh build ms", bvh_build_ms_},
-          {"memory bytes", bytes}};
+          {"memory bytes", static_cast<double>(memory_bytes())}};
 }
 
 double TetRaycaster::normalised(std::uint32_t cell, const glm::dvec3& x) const {

@@ -96,6 +96,8 @@ class TetRaycaster final : public Renderer {
   void prepare(const Scene& scene) override;
   Image render(const View& view, FrameStats& stats) override;
   std::vector<std::pair<std::string, double>> prepare_stats() const override;
+  // The BVH, the face planes, the cells' affine functions and the vertex gradients.
+  std::uint64_t memory_bytes() const override;
 
   // World t of the first iso-surface crossing along `world` (the scene's iso_value, whatever its
   // mode), or nothing; after prepare. For tests and for the GL methods' depth checks.

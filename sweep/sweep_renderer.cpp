@@ -90,6 +90,7 @@ void SweepRenderer::prepare(const Scene& scene) {
   if (options_.transparent != Transparent::kNone && scene.mode != Mode::kIso)
     throw InputError(scene.file + ": method.transparent: is for iso mode (material in front of the surface)");
   empty_domain_ = glm::any(glm::lessThan(volume.dims(), glm::ivec3(2)));
+  texture_bytes_ = target_bytes_ = 0;
   if (empty_domain_) return;
   const bool gpu = options_.resampling == Resampling::kGpu;
   const bool zbuffer = options_.transparent == Transparent::kZbuffer;
@@ -120,6 +121,7 @@ void SweepRenderer::prepare(const Scene& scene) {
     glTexImage3D(GL_TEXTURE_3D, 0, GL_R32F, d.x, d.y, d.z, 0, GL_RED, GL_FLOAT, grid_->samples().data());
     gl::set_texture_parameters(GL_TEXTURE_3D, GL_LINEAR);
     gl::check("sweep: upload the scalar for the z-buffer pass");
+    texture_bytes_ += grid_->samples().size() * sizeof(float);
     return;
   }
   programs_.emplace("sweep.vert", "sweep.frag");
@@ -144,6 +146,7 @@ void SweepRenderer::prepare(const Scene& scene) {
   }
   gl::set_texture_parameters(GL_TEXTURE_3D, GL_LINEAR);
   gl::check("sweep: upload the volume");
+  texture_bytes_ += s.size() * (gradient_texture ? sizeof(glm::vec4) : sizeof(float));
   if (zbuffer) {
     // The second pass slices the scalar itself (slice3d's shaders): its own texture only when the
     // sweep's holds gradients.
@@ -158,6 +161,7 @@ void SweepRenderer::prepare(const Scene& scene) {
       glTexImage3D(GL_TEXTURE_3D, 0, GL_R32F, d.x, d.y, d.z, 0, GL_RED, GL_FLOAT, s.data());
       gl::set_texture_parameters(GL_TEXTURE_3D, GL_LINEAR);
       gl::check("sweep: upload the scalar for the z-buffer pass");
+      texture_bytes_ += s.size() * sizeof(float);
     }
   }
 }
@@ -173,6 +177,7 @@ void SweepRenderer::resample_gpu(const Frame& f, int first, int count, std::vect
     glTexImage2D(GL_TEXTURE_2D, 0, f.channels == 4 ? GL_RGBA32F : GL_R32F, width, height, 0, f.channels == 4 ? GL_RGBA : GL_RED,
                  GL_FLOAT, nullptr);
     gl::set_texture_parameters(GL_TEXTURE_2D, GL_NEAREST);
+    target_bytes_ = static_cast<std::uint64_t>(width) * height * (f.channels == 4 ? 4 : 1) * sizeof(float);
     glBindFramebuffer(GL_FRAMEBUFFER, framebuffer_->id());
     glFramebufferTexture2D(GL_FRAMEBUFFER, GL_COLOR_ATTACHMENT0, GL_TEXTURE_2D, target_->id(), 0);
     if (glCheckFramebufferStatus(GL_FRAMEBUFFER) != GL_FRAMEBUFFER_COMPLETE)

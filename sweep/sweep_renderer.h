@@ -47,6 +47,10 @@ class SweepRenderer final : public Renderer {
   // for smooth or buffer normals: grid gradients are made per scanline, where a hit needs them.
   void prepare(const Scene& scene) override;
   Image render(const View& view, FrameStats& stats) override;
+  // The CPU grid, the 3D textures and the last frame's sweep-plane buffer.
+  std::uint64_t memory_bytes() const override {
+    return (grid_ ? grid_->memory_bytes() : 0) + texture_bytes_ + target_bytes_;
+  }
 
   // Iso mode: the last frame's hit per pixel, as t along the pixel ray (NaN: none). For tests.
   const std::vector<double>& last_hits() const { return hit_t_; }
@@ -70,6 +74,7 @@ class SweepRenderer final : public Renderer {
   std::optional<gl::VertexArray> vertex_array_;
   std::optional<gl::Buffer> vertices_;
   int target_width_ = 0, target_height_ = 0;
+  std::uint64_t texture_bytes_ = 0, target_bytes_ = 0;
   std::vector<double> hit_t_;
   bool empty_domain_ = false;
 };

@@ -15,6 +15,7 @@
 #include "core/io/volume_io.h"
 #include "core/json_reader.h"
 #include "core/memory_budget.h"
+#include "voxellist/shear_factorization.h"
 
 namespace hvr::voxellist {
 
@@ -214,6 +215,7 @@ ShearWarpOptions parse_shear_warp_options(const MethodOptions& options) {
     }
   }
   o.series_index = r.integer("series_index", 0, 0, static_cast<int>(o.series.size()));
+  read_value_sorted_options(r, o.value_sorted);
   r.finish();
   o.threads = options.threads;
   return o;
@@ -381,15 +383,92 @@ ShearWarpRenderer::ShearWarpRenderer(const ShearWarpOptions& options)
 ShearWarpRenderer::~ShearWarpRenderer() = default;
 
 std::size_t ShearWarpRenderer::object_count() const { return state_->objects.size(); }
+
+std::uint64_t ShearWarpRenderer::memory_bytes() const {
+  std::uint64_t bytes = 0;
+  for (const ObjectState& o : state_->objects)
+    for (const RenderList& list : o.copies) {
+      const Attributes& a = list.attributes;
+      bytes += list.entries.size() * sizeof(RenderListEntry) + list.words.size() * sizeof(std::uint32_t) +
+               (a.value.size() + a.gradient.size()) * sizeof(std::uint16_t) + a.magnitude.size() * sizeof(float) +
+               a.hidden.size();
+    }
+  return bytes;
+}
 const RenderList& ShearWarpRenderer::render_list(std::size_t object, int axis) const {
   return state_->objects.at(object).copies.at(static_cast<std::size_t>(axis));
 }
 
+namespace {
+
+// The first option that needs the object path, or "".
+std::string object_path_key(const ShearWarpOptions& o) {
+  if (!o.objects.empty()) return "objects";
+  if (!o.clip_planes.empty()) return "clip_planes";
+  if (!o.clip_meshes.empty()) return "clip_meshes";
+  if (!o.series.empty()) return "series";
+  if (o.force_two_level) return "buffers";
+  if (o.global == Global::kMip) return "global";
+  if (o.back_to_front) return "order";
+  return "";
+}
+
+// The first option only the value-sorted path has, or "".
+std::string value_sorted_key(const ValueSortedOptions& o) {
+  if (o.has_window) return "window";
+  if (o.elimination.test != EliminationOptions::Test::kNone || o.elimination.view_sets) return "elimination";
+  if (o.preview_voxels > 0) return "preview_voxels";
+  if (o.preview_ms > 0.0) return "preview_ms";
+  if (o.lmip_rule != LmipRule::kExact) return "lmip_rule";
+  return "";
+}
+
+}  // namespace
+
 void ShearWarpRenderer::prepare(const Scene& scene) {
   require_input(scene, name(), false);
-  require_support(scene, name(), {});
+  require_support(scene, name(), {.local_mip = true});
   State& st = *state_;
   st = State{};
+  value_sorted_.reset();
+  // Modes mip, lmip and dmip take the value-sorted path unless the options need the objects'.
+  const ValueSortedOptions& vo = options_.value_sorted;
+  const bool mip_family = scene.mode == Mode::kMip || scene.mode == Mode::kLmip || scene.mode == Mode::kDmip;
+  const std::string object_key = object_path_key(options_), sorted_key = value_sorted_key(vo);
+  if (!mip_family && (vo.path != MipPath::kAuto || !sorted_key.empty()))
+    throw InputError(scene.file + ": method." + (sorted_key.empty() ? std::string("mip") : sorted_key) +
+                     ": applies to modes mip, lmip and dmip, and the mode is " + std::string(to_string(scene.mode)));
+  if (mip_family) {
+    const bool local = scene.mode != Mode::kMip;
+    if (local && vo.path == MipPath::kComposite)
+      throw InputError(scene.file + ": method.mip: composite renders mode mip only; " + std::string(to_string(scene.mode)) +
+                       " takes the value-sorted path");
+    const bool sorted = vo.path == MipPath::kValueSorted || vo.path == MipPath::kContours ||
+                        (vo.path == MipPath::kAuto && (object_key.empty() || local));
+    if (sorted && !object_key.empty())
+      throw InputError(scene.file + ": method." + object_key + ": needs the object path, and " +
+                       (local ? "mode " + std::string(to_string(scene.mode)) + " takes the value-sorted path, which"
+                              : std::string("mip: value_sorted")) +
+                       " renders the scene's volume as one object (no objects, clipping, series, buffers, global or order)");
+    if (!sorted && !sorted_key.empty())
+      throw InputError(scene.file + ": method." + sorted_key + ": is an option of the value-sorted path, and method." +
+                       object_key + " selects the object path (mip: composite)");
+    if (sorted) {
+      ValueSortedOptions o = vo;
+      o.optimize = options_.optimize;
+      o.gradient_bits = options_.gradient_bits;
+      o.threads = options_.threads;
+      o.keep = options_.keep;
+      st.scene = &scene;
+      value_sorted_ = std::make_unique<ValueSortedMip>(o);
+      value_sorted_->prepare(scene);
+      counters_ = ShearWarpCounters{};
+      counters_.extractions = value_sorted_->counters().extractions;
+      counters_.extraction_s = value_sorted_->counters().extraction_s;
+      counters_.voxels_extracted = value_sorted_->counters().candidates;
+      return;
+    }
+  }
   st.scene = &scene;
   st.codec = GradientCodec(options_.gradient_bits);
   st.planes = options_.clip_planes;
@@ -497,6 +576,10 @@ std::size_t ShearWarpRenderer::volume_count() const { return state_->volumes.siz
 
 void ShearWarpRenderer::select_volume(std::size_t index) {
   State& st = *state_;
+  if (value_sorted_) {
+    if (index != 0) throw InputError(st.scene_file + ": method.series_index: a series needs the object path (mip: composite)");
+    return;
+  }
   if (index >= st.volumes.size())
     throw InputError(st.scene_file + ": method.series_index: " + std::to_string(index) + " is beyond the series (" +
                      std::to_string(st.volumes.size() - 1) + " files)");
@@ -534,6 +617,7 @@ void ShearWarpRenderer::select_volume(std::size_t index) {
 }
 
 std::vector<std::pair<std::string, double>> ShearWarpRenderer::prepare_stats() const {
+  if (value_sorted_) return value_sorted_->prepare_stats();
   std::vector<std::pair<std::string, double>> out = {{"extraction_s", counters_.extraction_s},
                                                      {"scanned_voxels", static_cast<double>(counters_.voxels_scanned)},
                                                      {"extracted_voxels", static_cast<double>(counters_.voxels_extracted)}};
@@ -543,16 +627,19 @@ std::vector<std::pair<std::string, double>> ShearWarpRenderer::prepare_stats() c
 }
 
 void ShearWarpRenderer::set_clip_planes(std::vector<ClipPlane> planes) {
+  if (value_sorted_) throw InputError("shearwarp: clip_planes: clipping needs the object path (mip: composite)");
   state_->planes = std::move(planes);
   ++state_->generation;
 }
 
 void ShearWarpRenderer::set_clip_meshes(const std::vector<ClipMesh>& meshes) {
+  if (value_sorted_) throw InputError("shearwarp: clip_meshes: clipping needs the object path (mip: composite)");
   state_->meshes = load_meshes(meshes, state_->scene_file);
   ++state_->generation;
 }
 
 void ShearWarpRenderer::set_appearance(std::size_t object, const Appearance& normal, const Appearance& clipped) {
+  if (value_sorted_) throw InputError("shearwarp: the value-sorted path has no object appearance (mip: composite has)");
   ObjectState& o = state_->objects.at(object);
   if (o.spec.composite == Composite::kMip && (normal.lut != LutMode::kValue || clipped.lut != LutMode::kValue))
     throw InputError("shearwarp: " + o.spec.name + ": a mip object's lut must be value");
@@ -564,6 +651,11 @@ void ShearWarpRenderer::set_appearance(std::size_t object, const Appearance& nor
 }
 
 void ShearWarpRenderer::set_transfer_function(std::size_t object, const TransferFunction& tf) {
+  if (value_sorted_) {
+    if (object != 0) throw std::out_of_range("shearwarp: the value-sorted path has one object");
+    value_sorted_->set_transfer_function(tf);
+    return;
+  }
   State& st = *state_;
   ObjectState& o = st.objects.at(object);
   o.tf = tf;
@@ -723,9 +815,60 @@ static void arrange_copy(ObjectState& o, int axis, int cluster, const std::vecto
   }
 }
 
+void warp_base_plane(const View& view, const Grid& g, const ShearFactorization& f, const glm::vec4* base,
+                     const BaseBox& box, const glm::vec4& background, Image& image, int threads) {
+  // The ray of a pixel meets the base plane (w = 0) at (P_u + s_u P_w + t_u, P_v + s_v P_w + t_v),
+  // P the ray origin in grid coordinates.
+  const int W = f.width, H = f.height;
+  const std::size_t stride = f.stride();
+  const auto base_point = [&](double px, double py) {
+    const Ray ray = view.pixel_ray(px, py);
+    const glm::dvec3 P = (ray.origin - g.origin) / g.spacing;
+    return glm::dvec2(P[f.u_axis] + f.su * P[f.w_axis] + f.tu, P[f.v_axis] + f.sv * P[f.w_axis] + f.tv);
+  };
+  const glm::dvec2 b00 = base_point(0.5, 0.5);
+  const glm::dvec2 bx = base_point(1.5, 0.5) - b00, by = base_point(0.5, 1.5) - b00;
+#pragma omp parallel for schedule(static) num_threads(threads)
+  for (int y = 0; y < view.height; ++y) {
+    const glm::dvec2 row = b00 + by * static_cast<double>(y);
+    glm::vec4* out = &image.at(0, y);
+    // The x for which (bu, bv) is within a pixel of the box: two linear inequalities each.
+    double x0 = 0.0, x1 = view.width - 1.0;
+    const auto clip = [&x0, &x1](double start, double slope, double lo, double hi) {
+      if (std::abs(slope) < 1e-12) {
+        if (!(start > lo && start < hi)) x1 = -1.0;
+        return;
+      }
+      double a = (lo - start) / slope, b = (hi - start) / slope;
+      if (a > b) std::swap(a, b);
+      x0 = std::max(x0, std::floor(a));
+      x1 = std::min(x1, std::ceil(b));
+    };
+    clip(row.x, bx.x, box.u0 - 1.0, box.u1 + 1.0);
+    clip(row.y, bx.y, box.v0 - 1.0, box.v1 + 1.0);
+    if (x1 < x0) continue;
+    double bu = row.x + bx.x * x0, bv = row.y + bx.y * x0;
+    for (int x = static_cast<int>(x0); x <= static_cast<int>(x1); ++x, bu += bx.x, bv += bx.y) {
+      if (!(bu > -1.0 && bv > -1.0 && bu < W && bv < H)) continue;
+      const int iu = std::min(static_cast<int>(std::floor(bu)), W - 1), iv = std::min(static_cast<int>(std::floor(bv)), H - 1);
+      const float au = std::min(1.0f, static_cast<float>(bu - iu)), av = std::min(1.0f, static_cast<float>(bv - iv));
+      const glm::vec4* p = base + static_cast<std::size_t>(iv + 1) * stride + static_cast<std::size_t>(iu + 1);
+      const glm::vec4 c = (p[0] * (1.0f - au) + p[1] * au) * (1.0f - av) + (p[stride] * (1.0f - au) + p[stride + 1] * au) * av;
+      out[x] = c + (1.0f - c.a) * background;
+    }
+  }
+}
+
 Image ShearWarpRenderer::render(const View& view, FrameStats& stats) {
   State& st = *state_;
   const Scene& scene = *st.scene;
+  if (value_sorted_) {
+    Image image = value_sorted_->render(view, stats);
+    counters_.extractions = value_sorted_->counters().extractions;
+    counters_.extraction_s = value_sorted_->counters().extraction_s;
+    counters_.voxels_extracted = value_sorted_->counters().candidates;
+    return image;
+  }
   const glm::vec4 background = scene.background;
   const auto t_start = Clock::now();
   Image image(view.width, view.height, background);
@@ -741,24 +884,18 @@ Image ShearWarpRenderer::render(const View& view, FrameStats& stats) {
   }
   const auto t0 = Clock::now();
 
-  // The factorisation: principal axis w of the view direction in grid coordinates, the shear
-  // (s_u, s_v) per slice, the translation that keeps the base plane non-negative.
+  // The factorisation (shear_factorization.h): principal axis w, the shear (s_u, s_v) per slice,
+  // the translation that keeps the base plane non-negative.
   const glm::dvec3 d = glm::normalize(view.forward);
-  int w_axis = 0;
-  for (int a = 1; a < 3; ++a)
-    if (std::abs(d[a]) > std::abs(d[w_axis])) w_axis = a;
-  const std::array<int, 3> axes = copy_axes(w_axis);
-  const int ua = axes[0], va = axes[1];
   const Grid& g = st.grid;
-  const int nu = g.dims[ua], nv = g.dims[va], nw = g.dims[w_axis];
-  const double su = -d[ua] / d[w_axis], sv = -d[va] / d[w_axis];
-  const double tu = su < 0.0 ? -su * (nw - 1) : 0.0, tv = sv < 0.0 ? -sv * (nw - 1) : 0.0;
-  const int W = nu + static_cast<int>(std::ceil(std::abs(su) * (nw - 1))) + 1;
-  const int H = nv + static_cast<int>(std::ceil(std::abs(sv) * (nw - 1))) + 1;
-  const bool forward_w = d[w_axis] > 0.0;  // the ray meets slice 0 first
+  const ShearFactorization sf = factorize(view.forward, g.dims);
+  const int w_axis = sf.w_axis;
+  const double su = sf.su, sv = sf.sv, tu = sf.tu, tv = sf.tv;
+  const int W = sf.width, H = sf.height;
+  const bool forward_w = sf.forward_w;
 
   // Lazy reordering (clipping and the optimiser) of the copy this view uses.
-  const int cluster = (forward_w ? 0 : 4) + (su < 0.0 ? 2 : 0) + (sv < 0.0 ? 1 : 0);
+  const int cluster = sf.cluster();
   for (ObjectState& o : st.objects) {
     const std::size_t a = static_cast<std::size_t>(w_axis);
     const bool cluster_matters = options_.optimize && cluster_culling_applies(o, st.clipping());
@@ -1100,46 +1237,7 @@ Image ShearWarpRenderer::render(const View& view, FrameStats& stats) {
   }
   const auto t3 = Clock::now();
 
-  // The warp: each pixel's ray meets the base plane (w = 0) at (P_u + s_u P_w + t_u, P_v + s_v P_w + t_v),
-  // P the ray origin in grid coordinates, an affine function of the pixel; bilinear between
-  // base-plane pixel centres, zero outside.
-  const auto base_point = [&](double px, double py) {
-    const Ray ray = view.pixel_ray(px, py);
-    const glm::dvec3 P = (ray.origin - g.origin) / g.spacing;
-    return glm::dvec2(P[ua] + su * P[w_axis] + tu, P[va] + sv * P[w_axis] + tv);
-  };
-  const glm::dvec2 b00 = base_point(0.5, 0.5);
-  const glm::dvec2 bx = base_point(1.5, 0.5) - b00, by = base_point(0.5, 1.5) - b00;
-  const glm::vec4* global = st.global.data();
-#pragma omp parallel for schedule(static) num_threads(threads)
-  for (int y = 0; y < view.height; ++y) {
-    const glm::dvec2 row = b00 + by * static_cast<double>(y);
-    glm::vec4* out = &image.at(0, y);
-    // The x for which (bu, bv) is within a pixel of the box: two linear inequalities each.
-    double x0 = 0.0, x1 = view.width - 1.0;
-    const auto clip = [&x0, &x1](double start, double slope, double lo, double hi) {
-      if (std::abs(slope) < 1e-12) {
-        if (!(start > lo && start < hi)) x1 = -1.0;
-        return;
-      }
-      double a = (lo - start) / slope, b = (hi - start) / slope;
-      if (a > b) std::swap(a, b);
-      x0 = std::max(x0, std::floor(a));
-      x1 = std::min(x1, std::ceil(b));
-    };
-    clip(row.x, bx.x, box_u0 - 1.0, box_u1 + 1.0);
-    clip(row.y, bx.y, box_v0 - 1.0, box_v1 + 1.0);
-    if (x1 < x0) continue;
-    double bu = row.x + bx.x * x0, bv = row.y + bx.y * x0;
-    for (int x = static_cast<int>(x0); x <= static_cast<int>(x1); ++x, bu += bx.x, bv += bx.y) {
-      if (!(bu > -1.0 && bv > -1.0 && bu < W && bv < H)) continue;
-      const int iu = std::min(static_cast<int>(std::floor(bu)), W - 1), iv = std::min(static_cast<int>(std::floor(bv)), H - 1);
-      const float au = std::min(1.0f, static_cast<float>(bu - iu)), av = std::min(1.0f, static_cast<float>(bv - iv));
-      const glm::vec4* p = global + static_cast<std::size_t>(iv + 1) * stride + static_cast<std::size_t>(iu + 1);
-      const glm::vec4 c = (p[0] * (1.0f - au) + p[1] * au) * (1.0f - av) + (p[stride] * (1.0f - au) + p[stride + 1] * au) * av;
-      out[x] = c + (1.0f - c.a) * background;
-    }
-  }
+  warp_base_plane(view, g, sf, st.global.data(), {box_u0, box_u1, box_v0, box_v1}, background, image, threads);
   const auto t4 = Clock::now();
   stats.phases_ms.push_back({"image", ms_between(t_start, t0)});
   stats.phases_ms.push_back({"reorder", ms_between(t0, t1)});
@@ -1168,8 +1266,59 @@ void register_methods() {
       "  gradient_bits    12 (default, octahedral) | 14 (polar, 7 + 7 bits)\n"
       "  early_termination  skip voxels at pixels this opaque (default 1: exact)\n"
       "  order            front_to_back (default) | back_to_front (the paper's; single-buffer DVR)\n"
-      "  optimize         move non-contributing voxels behind `last` (default true)\n",
+      "  optimize         move non-contributing voxels behind `last` (default true); value-sorted path:\n"
+      "                   skip the entries below the transfer function's floor\n"
+      "  Modes mip, lmip, dmip (docs/mip.md):\n"
+      "  mip              auto (default: value_sorted unless objects, clipping, series, buffers, global or\n"
+      "                   order need the object path) | value_sorted | composite (the object path, mode mip)\n"
+      "                   | contours (MIP of contours: voxels by gradient code, sorted by magnitude)\n"
+      "  window           {center, width}: a grey ramp replacing the transfer function (normalised values)\n"
+      "  elimination      none (default) | fast | full | view_sets (fast + the 12 view-set lists); mode mip\n"
+      "  elimination_distance  full: ray-bundle reach in voxels (default 10)\n"
+      "  elimination_tolerance  normalised (default 0: exact; t: error at most t)\n"
+      "  preview_voxels   project only this many of the highest-valued voxels (default 0: all)\n"
+      "  preview_ms       as many as the measured rate projects in this time (default 0: no limit)\n"
+      "  lmip_rule        exact (default) | two_buffer (000 4.1.4's z[]/zb[] rules as printed)\n"
+      "  contours         {exponent (4), threshold (0.1), magnitude: [lo, hi] relative (0, 0.5)}\n",
       [](const MethodOptions& o) { return std::make_unique<ShearWarpRenderer>(parse_shear_warp_options(o)); });
+  void register_mipcells();  // voxellist/mip_cells.h (declared here to leave this file's includes alone)
+  register_mipcells();
+}
+
+void ShearWarpRenderer::prepare_extracted(const Scene& scene,
+                                          const std::function<Extraction(const std::vector<ObjectSpec>&)>& lists) {
+  // prepare() on a one-voxel stand-in sets up the objects and returns before extracting; the
+  // stand-in labels let label rules through (the lists' supplier answers for them).
+  Scene settings = scene;
+  settings.volume = std::make_shared<Volume>(glm::ivec3(1), ScalarType::kUint8);
+  settings.labels = settings.volume;
+  prepare(settings);
+  if (value_sorted_)
+    throw InputError(scene.file + ": mode " + std::string(to_string(scene.mode)) +
+                     ": the value-sorted path builds lists of its own; supplied lists take the object path "
+                     "(mode mip with method.mip: composite)");
+  State& st = *state_;
+  st.scene = &scene;
+  st.volumes[0] = scene.volume;
+  Extraction ex = lists(st.specs);
+  HVR_CHECK_EQ(ex.objects.size(), st.specs.size());
+  st.empty = glm::any(glm::lessThan(ex.grid.dims, glm::ivec3(2)));
+  Extracted out;
+  out.grid = ex.grid;
+  out.seconds = ex.seconds;
+  out.scanned = ex.scanned;
+  for (std::size_t i = 0; i < st.specs.size(); ++i) {
+    ObjectState os;
+    os.spec = st.specs[i];
+    if (!os.spec.has_color) os.spec.color = scene.iso_color;
+    os.tf = st.specs[i].has_transfer_function ? st.specs[i].transfer_function : scene.transfer_function;
+    os.max_magnitude = ex.objects[i].max_magnitude;
+    os.cluster_culling = ex.objects[i].cluster_culling;
+    os.copies = std::move(ex.objects[i].copies);
+    out.voxels += ex.objects[i].voxels;
+    out.objects.push_back(std::move(os));
+  }
+  show(std::move(out));
 }
 
 }  // namespace hvr::voxellist

@@ -17,6 +17,7 @@
 #include "core/triangle_mesh.h"
 #include "voxellist/extract.h"
 #include "voxellist/gradient_codes.h"
+#include "voxellist/value_sorted_mip.h"
 
 namespace hvr::voxellist {
 
@@ -85,6 +86,9 @@ struct ShearWarpOptions {
   // the file series[k - 1] (relative to the scene file), each extracted when first selected.
   std::vector<std::string> series;
   int series_index = 0;
+  // Modes mip, lmip, dmip: the value-sorted path (value_sorted_mip.h) and its options, or the
+  // object path above (mip: composite).
+  ValueSortedOptions value_sorted;
 };
 
 ShearWarpOptions parse_shear_warp_options(const MethodOptions& options);
@@ -109,6 +113,9 @@ class ShearWarpRenderer final : public Renderer {
   Image render(const View& view, FrameStats& stats) override;
   // Extraction seconds, scanned grid voxels and extracted voxels (per object and in all).
   std::vector<std::pair<std::string, double>> prepare_stats() const override;
+  // The objects' RenderLists (three axis copies each: entries, voxel words, attributes); 0 on the
+  // value-sorted path, which does not count its lists yet.
+  std::uint64_t memory_bytes() const override;
 
   // Interaction without re-extraction (applied lazily before the next frame):
   void set_clip_planes(std::vector<ClipPlane> planes);               // a reorder of each entry
@@ -123,6 +130,15 @@ class ShearWarpRenderer final : public Renderer {
   std::size_t object_count() const;
   // The blocks of one object's copy, for tests.
   const RenderList& render_list(std::size_t object, int axis) const;
+  // The value-sorted path, when prepare() chose it (modes mip, lmip, dmip); else null. Its own
+  // interaction (window, LMIP threshold, DMIP weights, contours, preview) goes through it.
+  ValueSortedMip* value_sorted() { return value_sorted_.get(); }
+  const ValueSortedMip* value_sorted() const { return value_sorted_.get(); }
+  // prepare() with the lists supplied instead of extracted from scene.volume (hvr pack and .hvrl
+  // files, voxellist/codec.h): `lists` gets the objects as prepare() sets them up and returns one
+  // ExtractedObject each. scene.volume is not scanned; a later widening transfer function re-extracts it.
+  // InputError where prepare() takes the value-sorted path.
+  void prepare_extracted(const Scene& scene, const std::function<Extraction(const std::vector<ObjectSpec>&)>& lists);
 
  private:
   struct State;
@@ -130,6 +146,7 @@ class ShearWarpRenderer final : public Renderer {
   Extracted extract_volume(const Volume& volume, const std::vector<ObjectState>* settings, const std::string& what) const;
   void show(Extracted fresh);
   std::unique_ptr<State> state_;
+  std::unique_ptr<ValueSortedMip> value_sorted_;
   ShearWarpOptions options_;
   ShearWarpCounters counters_;
 };

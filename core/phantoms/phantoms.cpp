@@ -94,7 +94,82 @@ class SheppLogan final : public AnalyticField {
   }
 };
 
+// An atmosphere on a spherical shell: density falling off with height above the inner radius, and
+// Gaussian storms placed in shell coordinates (so that it fills any shell it is given), one across
+// the longitude seam (lon 180) and one near the north pole. Zero outside the shell.
+class Atmosphere final : public AnalyticField {
+ public:
+  explicit Atmosphere(const SphericalDomain& shell) : shell_(make_spherical_mapping(shell, glm::ivec3(2))) {
+    struct Spec {
+      double lon_deg, lat_deg, height, sigma, amplitude;  // height in [0, 1] of the shell; sigma * outer radius
+    };
+    constexpr std::array<Spec, kStorms> specs = {{{180.0, 10.0, 0.5, 0.14, 0.8},
+                                                  {-60.0, 35.0, 0.4, 0.12, 0.7},
+                                                  {60.0, -40.0, 0.5, 0.16, 0.6},
+                                                  {20.0, 78.0, 0.6, 0.12, 0.8},
+                                                  {-130.0, -15.0, 0.3, 0.10, 0.7}}};
+    const double deg = std::numbers::pi / 180.0;
+    for (int i = 0; i < kStorms; ++i) {
+      const Spec& sp = specs[i];
+      const double r = shell.radius.x + sp.height * (shell.radius.y - shell.radius.x);
+      const double sigma = sp.sigma * shell.radius.y;
+      storms_[i] = {world_from_spherical(shell_, {sp.lon_deg * deg, sp.lat_deg * deg, r}), 0.5 / (sigma * sigma),
+                    sp.amplitude};
+    }
+  }
+  double value(const glm::dvec3& p) const override {
+    const glm::dvec3 s = spherical_from_world(shell_, p);
+    if (!inside_shell(shell_, s)) return 0.0;
+    const double height = (s.z - shell_.lo.z) / (shell_.hi.z - shell_.lo.z);
+    double v = 0.3 * std::exp(-3.0 * height);
+    for (const Storm& storm : storms_) {
+      const glm::dvec3 d = p - storm.centre;
+      v += storm.amplitude * std::exp(-glm::dot(d, d) * storm.inv_two_sigma2);
+    }
+    return v;
+  }
+  std::string_view name() const override { return "atmosphere"; }
+  // The default shell: the whole sphere between radii 0.5 and 1.
+  static SphericalDomain default_shell() { return SphericalDomain{}; }
+
+ private:
+  static constexpr int kStorms = 5;
+  struct Storm {
+    glm::dvec3 centre;
+    double inv_two_sigma2, amplitude;
+  };
+  SphericalMapping shell_;
+  std::array<Storm, kStorms> storms_;
+};
+
+// A spherical phantom: 2 * size columns of longitude (about the same angular step as latitude on
+// the full sphere), size rows of latitude and size shells of radius, each voxel the function at
+// its centre. The Volume's own box is set to the shell's bounding box, Scene::domain().
+Phantom make_spherical_phantom(int size, const SphericalDomain& shell, std::string_view what) {
+  const glm::ivec3 dims(2 * size, size, size);
+  check_spherical_grid(shell, dims, std::string(what));
+  const SphericalMapping m = make_spherical_mapping(shell, dims);
+  const double outer = shell.radius.y;
+  Phantom ph;
+  ph.volume = Volume(dims, ScalarType::kFloat32, 2.0 * outer / glm::dvec3(dims - 1), shell.center - outer, what);
+  auto field = std::make_shared<Atmosphere>(shell);
+  auto& data = ph.volume.values<float>();
+  for (int k = 0; k < dims.z; ++k)
+    for (int j = 0; j < dims.y; ++j)
+      for (int i = 0; i < dims.x; ++i)
+        data[ph.volume.index(i, j, k)] = static_cast<float>(field->value(world_from_index(m, glm::dvec3(i, j, k))));
+  ph.field = std::move(field);
+  ph.window = {0.0, 1.0};
+  ph.spherical = shell;
+  return ph;
+}
+
 }  // namespace
+
+const std::vector<std::string_view>& spherical_phantom_names() {
+  static const std::vector<std::string_view> names = {"atmosphere"};
+  return names;
+}
 
 const std::vector<std::string_view>& phantom_names() {
   static const std::vector<std::string_view> names = {"marschner-lobb", "shepp-logan", "sphere",
@@ -102,9 +177,11 @@ const std::vector<std::string_view>& phantom_names() {
   return names;
 }
 
-Phantom make_phantom(std::string_view name, int size, std::string_view what) {
+Phantom make_phantom(std::string_view name, int size, std::string_view what,
+                     const std::optional<SphericalDomain>& shell) {
   if (size < 2 || size > 1024)
     throw InputError(std::string(what) + ": size " + std::to_string(size) + " is outside [2, 1024]");
+  if (name == "atmosphere") return make_spherical_phantom(size, shell.value_or(Atmosphere::default_shell()), what);
   std::shared_ptr<const AnalyticField> field;
   ValueWindow window{0.0, 1.0};
   if (name == "marschner-lobb") field = std::make_shared<MarschnerLobb>();
@@ -115,6 +192,7 @@ Phantom make_phantom(std::string_view name, int size, std::string_view what) {
   else {
     std::string list;
     for (auto n : phantom_names()) list += (list.empty() ? "" : ", ") + std::string(n);
+    for (auto n : spherical_phantom_names()) list += ", " + std::string(n);
     throw InputError(std::string(what) + ": unknown phantom \"" + std::string(name) + "\" (known: " + list + ")");
   }
   const double spacing = 2.0 / (size - 1);

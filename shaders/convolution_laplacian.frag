@@ -1,0 +1,14 @@
+#version 330 core
+// The 4-neighbour Laplacian per pixel squared, clamped to edge; the CPU's laplacian, term for term.
+uniform sampler2D u_image;
+out float o_value;
+
+float f(ivec2 p, int dx, int dy) {
+  ivec2 last = textureSize(u_image, 0) - 1;
+  return texelFetch(u_image, clamp(p + ivec2(dx, dy), ivec2(0), last), 0).r;
+}
+
+void main() {
+  ivec2 p = ivec2(gl_FragCoord.xy);
+  o_value = ((f(p, -1, 0) + f(p, 1, 0)) + (f(p, 0, -1) + f(p, 0, 1))) - 4.0 * f(p, 0, 0);
+}
