@@ -26,6 +26,7 @@
 #include "core/json_reader.h"
 #include "gl/compositing.h"
 #include "gl/errors.h"
+#include "gl/state_scope.h"
 
 namespace hvr::gl {
 
@@ -49,63 +50,6 @@ struct Phases {
 constexpr GLuint kInsideBit = 0x01;
 constexpr int kGainBins = 256;
 
-// What the passes change, saved on entry and restored on exit (STYLE.md): other methods share
-// the context and set only the state they need.
-class StateScope {
- public:
-  StateScope() {
-    for (int i = 0; i < 4; ++i) enabled_[i] = glIsEnabled(kCaps[i]);
-    glGetIntegerv(GL_DEPTH_FUNC, &depth_func_);
-    glGetIntegerv(GL_DEPTH_WRITEMASK, &depth_mask_);
-    glGetIntegerv(GL_COLOR_WRITEMASK, color_mask_);
-    glGetIntegerv(GL_STENCIL_FUNC, &stencil_func_);
-    glGetIntegerv(GL_STENCIL_REF, &stencil_ref_);
-    glGetIntegerv(GL_STENCIL_VALUE_MASK, &stencil_value_mask_);
-    glGetIntegerv(GL_STENCIL_FAIL, &stencil_ops_[0]);
-    glGetIntegerv(GL_STENCIL_PASS_DEPTH_FAIL, &stencil_ops_[1]);
-    glGetIntegerv(GL_STENCIL_PASS_DEPTH_PASS, &stencil_ops_[2]);
-    glGetIntegerv(GL_STENCIL_WRITEMASK, &stencil_write_mask_);
-    glGetIntegerv(GL_CULL_FACE_MODE, &cull_face_);
-    glGetIntegerv(GL_BLEND_SRC_RGB, &blend_src_);
-    glGetIntegerv(GL_BLEND_DST_RGB, &blend_dst_);
-    glGetIntegerv(GL_BLEND_EQUATION_RGB, &blend_equation_);
-    glGetIntegerv(GL_DRAW_FRAMEBUFFER_BINDING, &framebuffer_);
-    glGetIntegerv(GL_VIEWPORT, viewport_);
-    glGetIntegerv(GL_CURRENT_PROGRAM, &program_);
-    glGetIntegerv(GL_VERTEX_ARRAY_BINDING, &vertex_array_);
-    glGetIntegerv(GL_ACTIVE_TEXTURE, &active_texture_);
-  }
-  ~StateScope() {
-    for (int i = 0; i < 4; ++i) enabled_[i] ? glEnable(kCaps[i]) : glDisable(kCaps[i]);
-    glDepthFunc(static_cast<GLenum>(depth_func_));
-    glDepthMask(static_cast<GLboolean>(depth_mask_));
-    glColorMask(static_cast<GLboolean>(color_mask_[0]), static_cast<GLboolean>(color_mask_[1]),
-                static_cast<GLboolean>(color_mask_[2]), static_cast<GLboolean>(color_mask_[3]));
-    glStencilFunc(static_cast<GLenum>(stencil_func_), stencil_ref_, static_cast<GLuint>(stencil_value_mask_));
-    glStencilOp(static_cast<GLenum>(stencil_ops_[0]), static_cast<GLenum>(stencil_ops_[1]),
-                static_cast<GLenum>(stencil_ops_[2]));
-    glStencilMask(static_cast<GLuint>(stencil_write_mask_));
-    glCullFace(static_cast<GLenum>(cull_face_));
-    glBlendFunc(static_cast<GLenum>(blend_src_), static_cast<GLenum>(blend_dst_));
-    glBlendEquation(static_cast<GLenum>(blend_equation_));
-    glBindFramebuffer(GL_FRAMEBUFFER, static_cast<GLuint>(framebuffer_));
-    glViewport(viewport_[0], viewport_[1], viewport_[2], viewport_[3]);
-    const GLuint program = static_cast<GLuint>(program_);
-    if (program == 0 || glIsProgram(program)) glUseProgram(program);
-    glBindVertexArray(static_cast<GLuint>(vertex_array_));
-    glActiveTexture(static_cast<GLenum>(active_texture_));
-  }
-  StateScope(const StateScope&) = delete;
-  StateScope& operator=(const StateScope&) = delete;
-
- private:
-  static constexpr GLenum kCaps[4] = {GL_DEPTH_TEST, GL_STENCIL_TEST, GL_CULL_FACE, GL_BLEND};
-  GLboolean enabled_[4] = {};
-  GLint depth_func_ = 0, depth_mask_ = 0, color_mask_[4] = {}, stencil_func_ = 0, stencil_ref_ = 0,
-        stencil_value_mask_ = 0, stencil_ops_[3] = {}, stencil_write_mask_ = 0, cull_face_ = 0, blend_src_ = 0,
-        blend_dst_ = 0, blend_equation_ = 0, framebuffer_ = 0, viewport_[4] = {}, program_ = 0, vertex_array_ = 0,
-        active_texture_ = 0;
-};
 
 void set_nearest_2d() {
   glTexParameteri(GL_TEXTURE_2D, GL_TEXTURE_MIN_FILTER, GL_NEAREST);

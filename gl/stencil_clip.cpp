@@ -11,60 +11,13 @@
 
 #include "core/errors.h"
 #include "gl/errors.h"
+#include "gl/state_scope.h"
 #include "gl/shaders.h"
 
 namespace hvr::gl {
 
 namespace {
 
-// What mark() and begin_frame() change, saved on entry and restored on exit (STYLE.md: a scope
-// restores exactly what it saved).
-class MarkStateScope {
- public:
-  MarkStateScope() {
-    for (std::size_t i = 0; i < kCaps.size(); ++i) enabled_[i] = glIsEnabled(kCaps[i]);
-    glGetIntegerv(GL_COLOR_WRITEMASK, color_mask_);
-    glGetIntegerv(GL_DEPTH_WRITEMASK, &depth_mask_);
-    glGetIntegerv(GL_STENCIL_FUNC, &stencil_func_);
-    glGetIntegerv(GL_STENCIL_REF, &stencil_ref_);
-    glGetIntegerv(GL_STENCIL_VALUE_MASK, &stencil_value_mask_);
-    glGetIntegerv(GL_STENCIL_FAIL, &stencil_ops_[0]);
-    glGetIntegerv(GL_STENCIL_PASS_DEPTH_FAIL, &stencil_ops_[1]);
-    glGetIntegerv(GL_STENCIL_PASS_DEPTH_PASS, &stencil_ops_[2]);
-    glGetIntegerv(GL_STENCIL_WRITEMASK, &stencil_write_mask_);
-    glGetIntegerv(GL_CULL_FACE_MODE, &cull_face_);
-    glGetIntegerv(GL_SCISSOR_BOX, scissor_);
-    glGetIntegerv(GL_CURRENT_PROGRAM, &program_);
-    glGetIntegerv(GL_VERTEX_ARRAY_BINDING, &vertex_array_);
-    glGetIntegerv(GL_ARRAY_BUFFER_BINDING, &array_buffer_);
-  }
-  ~MarkStateScope() {
-    for (std::size_t i = 0; i < kCaps.size(); ++i) enabled_[i] ? glEnable(kCaps[i]) : glDisable(kCaps[i]);
-    glColorMask(static_cast<GLboolean>(color_mask_[0]), static_cast<GLboolean>(color_mask_[1]),
-                static_cast<GLboolean>(color_mask_[2]), static_cast<GLboolean>(color_mask_[3]));
-    glDepthMask(static_cast<GLboolean>(depth_mask_));
-    glStencilFunc(static_cast<GLenum>(stencil_func_), stencil_ref_, static_cast<GLuint>(stencil_value_mask_));
-    glStencilOp(static_cast<GLenum>(stencil_ops_[0]), static_cast<GLenum>(stencil_ops_[1]),
-                static_cast<GLenum>(stencil_ops_[2]));
-    glStencilMask(static_cast<GLuint>(stencil_write_mask_));
-    glCullFace(static_cast<GLenum>(cull_face_));
-    glScissor(scissor_[0], scissor_[1], scissor_[2], scissor_[3]);
-    const GLuint program = static_cast<GLuint>(program_);
-    if (program == 0 || glIsProgram(program)) glUseProgram(program);
-    glBindVertexArray(static_cast<GLuint>(vertex_array_));
-    glBindBuffer(GL_ARRAY_BUFFER, static_cast<GLuint>(array_buffer_));
-  }
-  MarkStateScope(const MarkStateScope&) = delete;
-  MarkStateScope& operator=(const MarkStateScope&) = delete;
-
- private:
-  static constexpr std::array<GLenum, 6> kCaps = {GL_DEPTH_TEST,  GL_STENCIL_TEST,  GL_CULL_FACE,
-                                                  GL_SCISSOR_TEST, GL_DEPTH_CLAMP, GL_CLIP_DISTANCE0};
-  std::array<GLboolean, kCaps.size()> enabled_{};
-  GLint color_mask_[4] = {}, depth_mask_ = 0, stencil_func_ = 0, stencil_ref_ = 0, stencil_value_mask_ = 0,
-        stencil_ops_[3] = {}, stencil_write_mask_ = 0, cull_face_ = 0, scissor_[4] = {}, program_ = 0,
-        vertex_array_ = 0, array_buffer_ = 0;
-};
 
 bool empty(const glm::ivec4& r) { return r.z <= 0 || r.w <= 0; }
 
@@ -157,7 +110,7 @@ void StencilClip::begin_frame(const glm::mat4& clip_from_world) {
   footprint_ = window_bounds(corners.data(), 8);
   // Outside the footprint no face is ever drawn, so the bit stays as cleared here all frame long,
   // and mark() need not clear or draw there.
-  MarkStateScope scope;
+  StateScope scope;
   clear_bit(bit_, viewport_);
   dirty_ = glm::ivec4(0);
 }
@@ -228,7 +181,7 @@ void StencilClip::mark(const glm::dvec4& slice_plane_world, const glm::ivec4& re
   HVR_CHECK(prepared());
   const glm::ivec4 r = intersect(region, footprint_);
   if (empty(r)) return;  // the bit is 0 ("outside") there since begin_frame
-  MarkStateScope scope;
+  StateScope scope;
   if (!crosses(slice_plane_world)) {
     // All of the geometry on one side: every line crosses it an even number of times behind the
     // slice (or not at all), so the cross-section is empty: only what earlier marks set is cleared.
