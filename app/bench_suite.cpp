@@ -359,6 +359,7 @@ Suite parse_suite(const nlohmann::json& doc, const std::string& file, const std:
 }
 
 Suite load_suite(const std::filesystem::path& path, const std::vector<std::string>& scene_overrides) {
+  if (!std::ifstream(path)) throw InputError(path.string() + ": cannot open the suite file");
   const nlohmann::json doc = read_scene_json(path);
   return parse_suite(doc, path.string(), path.parent_path(), scene_overrides);
 }

@@ -292,6 +292,14 @@ std::vector<Row> high_frequency_tf(const Context& context) {
         add_error_reports(rows, method, setting, e);
         if (meets_approx(e) && !std::isfinite(reached)) reached = rate;
       }
+      // Float accumulation at the gate's rate, reported: it separates the accumulation precision's
+      // share of the error from the sampling's.
+      if (!refused && method_help(method).find("rgba32f") != std::string::npos) {
+        nlohmann::json options = *step_options(method, 1.0 / 8);
+        options["precision"] = "rgba32f";
+        if (const auto out = render_or_refuse(rows, scene, method, options, "8 samples/voxel rgba32f", context))
+          add_error_reports(rows, method, "8 samples/voxel rgba32f", masked_error(*out, reference, edge));
+      }
     }
     if (refused) continue;
     Row r = at_most(method, "", "samples_per_voxel_to_approx", reached, 8.0);
@@ -335,21 +343,32 @@ std::vector<Row> opacity_correction(const Context& context) {
     });
     const std::vector<char> edge = silhouette(covered(reference, 0.5f / 255.0f), image, image);
     const std::vector<char> near_edge = dilate(edge, image, image, 2);
-    std::vector<std::pair<std::string, nlohmann::json>> runs;
+    // Each method's defaults (gated), slice2d's stored slices (gated: the paper's variant), and
+    // float accumulation where a method offers it (reported: it separates the accumulation
+    // precision's error from the opacity correction's).
+    struct Run {
+      std::string method, label;
+      nlohmann::json options;
+      bool gated;
+    };
+    std::vector<Run> runs;
     for (const std::string& method : volume_methods()) {
-      runs.push_back({method, nlohmann::json::object()});
-      if (method == "slice2d") runs.push_back({method, {{"interpolate", false}}});
+      runs.push_back({method, "", nlohmann::json::object(), true});
+      if (method == "slice2d") runs.push_back({method, " stored slices", {{"interpolate", false}}, true});
+      if (method_help(method).find("rgba32f") != std::string::npos)
+        runs.push_back({method, " rgba32f", {{"precision", "rgba32f"}}, false});
     }
-    for (const auto& [method, options] : runs) {
-      const std::string label = options.empty() ? "" : " stored slices";
-      if (std::find(refused.begin(), refused.end(), method + label) != refused.end()) continue;
-      const auto out = render_or_refuse(rows, scene, method, options, "cube" + label, context);
+    for (const Run& r : runs) {
+      if (std::find(refused.begin(), refused.end(), r.method + r.label) != refused.end()) continue;
+      const auto out = render_or_refuse(rows, scene, r.method, r.options, "cube" + r.label, context);
       if (!out) {
-        refused.push_back(method + label);
+        refused.push_back(r.method + r.label);
         continue;
       }
-      add_tight_rows(rows, method, v.name + label, masked_error(*out, reference, edge));
-      rows.push_back(report(method, v.name + label, "max_lsb_interior", masked_error(*out, reference, near_edge).max_lsb));
+      const MaskedError e = masked_error(*out, reference, edge);
+      if (r.gated) add_tight_rows(rows, r.method, v.name + r.label, e);
+      else add_error_reports(rows, r.method, v.name + r.label, e);
+      rows.push_back(report(r.method, v.name + r.label, "max_lsb_interior", masked_error(*out, reference, near_edge).max_lsb));
     }
   }
   return rows;

@@ -3,7 +3,6 @@
 // space; coverage is decided per pixel-centre ray, as every method decides it.
 #include <algorithm>
 #include <cmath>
-#include <limits>
 
 #include "app/stress_cases_1_9.h"
 #include "core/errors.h"
@@ -77,9 +76,11 @@ std::string options_label(const nlohmann::json& options) {
 // space beyond the corner fill the image. Reference: analytic, the ray's clipped segment
 // crosses the sphere.
 // (b) Marschner-Lobb 41^3 at 0.5 seen from below (elevation -30): the surface is open at z = -1.
-// Reference: the trilinear interpolant's exact crossings (raycast): see docs/stress.md for why
-// not the analytic function. Gates (HARD-CASES #4): coverage mismatch <= 0.5% of the reference's
-// covered pixels; zero non-background pixels outside the projected domain.
+// Reference: the trilinear interpolant's exact crossings (raycast), not the analytic function:
+// the two coverages differ by 2% of the domain's pixels at 41^3 (reported below), which is
+// reconstruction, not boundary handling (docs/stress.md). Gates (HARD-CASES #4): coverage
+// mismatch <= 0.5% of the domain's pixels; zero non-background pixels outside the projected
+// domain (one pixel from its outline or more).
 std::vector<Row> iso_boundary(const Context& context) {
   const int image = context.quick ? 128 : 256;
   std::vector<Row> rows;
@@ -182,7 +183,8 @@ std::vector<Row> iso_boundary(const Context& context) {
 // that plane), Phong-shaded, camera (30, 20). Reference: analytic. The inside is the closed box
 // P of the plateau's voxel centres (between 128 and 0 the interpolant is below 128 off the plane;
 // between 128 and 255 it is at least 128), so a ray shows a surface exactly when its clipped
-// segment has points both in P and outside it. Not raycast: at iso 128 its cubic roots in the
+// segment has points both in P and outside it (at 127.5 the surface lies 1/256 voxel outside P's
+// faces, far below a pixel, so P serves for both). Not raycast: at iso 128 its cubic roots in the
 // cells of equal corners find spurious crossings (docs/stress.md). Gates: 0 NaN; coverage
 // mismatch <= 0.1% of the domain's pixels.
 // (b) The same volume in shaded DVR, seen exactly along -z: rays whose 4x4 column

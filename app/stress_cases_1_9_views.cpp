@@ -115,16 +115,16 @@ glm::dvec3 interpolate_vectors(const std::vector<glm::vec3>& g, glm::ivec3 dims,
 // References: the ramp analytic (linear_segment: s is linear along every ray); the shell raycast
 // at step 0.05 on the same anisotropic grid. Gates (HARD-CASES #8): DVR Tight; the anisotropic
 // render within RMSE 3 LSB of the isotropic one (DVR and shaded iso); mean normal error <= 3
-// degrees for the central-difference gradients every shaded method interpolates (no method
-// returns its normals; per method, the error of n . v recovered from diffuse-only shading is
-// reported: a lower bound of its normal error).
+// degrees for core's central-difference gradients (core/volume.h), which the ray casters and
+// slicers interpolate. No method returns its normals, so per method the error of n . v recovered
+// from diffuse-only shading is reported: a lower bound of its normal error.
 std::vector<Row> anisotropic(const Context& context) {
   const int nxy = context.quick ? 34 : 64, nz = (nxy - 1) / 3 + 1, image = context.quick ? 64 : 192;
   const double extent = nxy - 1, window_hi = 56.0 * extent / 63.0, radius = 20.0 * extent / 63.0;
   const glm::dvec3 centre(0.5 * extent);
-  const int iso_shell = 0;  // field index of the shell
+  enum class Field { kRamp, kShell };
   std::vector<Row> rows;
-  const auto make = [&](int field, bool aniso) {
+  const auto make = [&](Field field, bool aniso) {
     const glm::ivec3 dims(nxy, nxy, aniso ? nz : nxy);
     const glm::dvec3 spacing(1.0, 1.0, aniso ? 3.0 : 1.0);
     Volume v(dims, ScalarType::kFloat32, spacing);
@@ -132,25 +132,25 @@ std::vector<Row> anisotropic(const Context& context) {
       for (int j = 0; j < dims.y; ++j)
         for (int i = 0; i < dims.x; ++i) {
           const glm::dvec3 p = glm::dvec3(i, j, k) * spacing;
-          v.set_value(v.index(i, j, k), field == iso_shell ? glm::length(p - centre) : p.z);
+          v.set_value(v.index(i, j, k), field == Field::kShell ? glm::length(p - centre) : p.z);
         }
-    Scene s = volume_scene(std::move(v), field == iso_shell ? "case 8 shell" : "case 8 ramp", image);
-    s.window = {0.0, field == iso_shell ? window_hi : extent};
+    Scene s = volume_scene(std::move(v), field == Field::kShell ? "case 8 shell" : "case 8 ramp", image);
+    s.window = {0.0, field == Field::kShell ? window_hi : extent};
     s.camera.azimuth_deg = 30.0;
     s.camera.elevation_deg = 20.0;
     const double r = radius / window_hi;
-    s.transfer_function = field == iso_shell
+    s.transfer_function = field == Field::kShell
                               ? TransferFunction({{0.0, {1, 1, 1, 0}}, {r - 0.1, {0.3, 0.6, 1, 0}}, {r, {1, 0.8, 0.4, 0.12}}, {r + 0.1, {1, 0.3, 0.2, 0}}})
                               : TransferFunction({{0.0, {0.2, 0.4, 1, 0.0}}, {0.5, {1, 0.8, 0.3, 0.01}}, {1.0, {1, 0.2, 0.2, 0.02}}});
     s.iso_value = static_cast<float>(r);
     return s;
   };
 
-  for (const int field : {1, iso_shell}) {
+  for (const Field field : {Field::kRamp, Field::kShell}) {
     const Scene aniso = make(field, true), iso_grid = make(field, false);
-    const std::string name = field == iso_shell ? "shell" : "ramp";
+    const std::string name = field == Field::kShell ? "shell" : "ramp";
     Image reference;
-    if (field == iso_shell) {
+    if (field == Field::kShell) {
       reference = reference_render(aniso, {{"step", 0.05}}, context, "case 8");
     } else {
       glm::dvec3 lo, hi;
@@ -176,7 +176,7 @@ std::vector<Row> anisotropic(const Context& context) {
 
   // Normals: the shared central-difference gradients on the anisotropic grid, at 2000 points of
   // the sphere of radius 20 spread by the golden angle.
-  const Scene shell = make(iso_shell, true);
+  const Scene shell = make(Field::kShell, true);
   {
     const Volume& v = *shell.volume;
     const std::vector<glm::vec3> g = central_difference_gradients(normalised_samples(v, shell.window), v.dims(), v.spacing());
@@ -195,7 +195,7 @@ std::vector<Row> anisotropic(const Context& context) {
   }
 
   // Shaded iso-surface: anisotropic against isotropic, and n . v from diffuse-only shading.
-  Scene iso_a = shell, iso_i = make(iso_shell, false);
+  Scene iso_a = shell, iso_i = make(Field::kShell, false);
   for (Scene* s : {&iso_a, &iso_i}) {
     s->mode = Mode::kIso;
     s->shading.enabled = true;

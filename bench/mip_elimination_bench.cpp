@@ -77,7 +77,7 @@ std::vector<std::uint16_t> values_of(int phantom, int n) {
 }
 
 // range(0): 0 Shepp-Logan, 1 Marschner-Lobb, 2 angiogram; range(1): size; range(2): 0 fast t=0,
-// 1 full t=0, 2 fast t=1%, 3 full t=1%, 4 full t=0 and the 24 view-sets, 5 full t=0 without the
+// 1 full t=0, 2 fast t=1%, 3 full t=1%, 4 full t=0 and the 24 view-sets, 5 full t=0 with the
 // replacement, 6 the view-sets alone (no independent test first).
 void BM_MipElimination(benchmark::State& state) {
   const int n = static_cast<int>(state.range(1));
@@ -92,7 +92,7 @@ void BM_MipElimination(benchmark::State& state) {
                                       : EliminationOptions::Test::kFull;
   if (config == 2 || config == 3) o.tolerance = static_cast<std::uint16_t>(std::lround(0.01 * (top - floor)));
   o.view_sets = config == 4 || config == 6;
-  o.replace_removed = config != 5;
+  o.replace_removed = config == 5;
   hvr::voxellist::EliminationResult r;
   for (auto _ : state) {
     r = hvr::voxellist::eliminate(values, glm::ivec3(n), floor, o);

@@ -66,6 +66,7 @@ class GlIsoRenderer final : public Renderer {
 
   // Bytes of the volume textures prepare() uploaded (all bricks).
   std::size_t texture_bytes() const { return texture_bytes_; }
+  std::uint64_t memory_bytes() const override { return texture_bytes_; }
   // The last frame's first hit per pixel as the distance t along the pixel's ray (world units, the
   // ray caster's t: from the eye, or from the eye plane for orthographic views), row 0 at the top;
   // +infinity where no surface was hit. Read back from the depth buffer on each call.

@@ -89,10 +89,11 @@ std::vector<std::uint32_t> sort_descending(const std::vector<Sortable>& cells) {
 // d_w >= d_u, d_v (w the cluster's principal axis): the grid's axes are mirrored by `flips`.
 // Cells are visited in ascending (z, y, x), so every cell's upstream neighbours come first.
 // lb(F) bounds from below, for every ray crossing face F, the maximum the ray has collected from
-// kept cells upstream of F. A cell is removed when, for each entry face F, either its corner
-// maximum is at most lb(F) + tolerance, or the field never rises along any cluster direction in
-// the cell (so the segment's maximum is at the entry point, which the upstream neighbour across F
-// holds or itself gave up to something at least as high). The proof is in docs/mipcells.md.
+// kept cells upstream of F. A cell is removed when, for each entry face F, its corner maximum is
+// at most lb(F) + tolerance, or the upstream neighbour across F is in the sweep's input and the
+// cell is either no higher than F's minimum or never rises along any cluster direction (then the
+// segment's maximum is the entry value, which that neighbour holds or gave up for something at
+// most `tolerance` lower). The proof is in docs/mipcells.md.
 struct SweepGrid {
   const std::vector<float>* samples;
   glm::ivec3 dims;   // voxels
@@ -666,13 +667,30 @@ Image MipCellsRenderer::render(const View& view, FrameStats& stats) {
         for (int tx = x_lo / kTile; tx <= x_hi / kTile; ++tx)
           f(static_cast<std::size_t>(ty) * static_cast<std::size_t>(tiles_x) + static_cast<std::size_t>(tx));
     };
-    for (std::size_t p = 0; p < end; ++p) for_each_tile(p, [&](std::size_t t) { ++tile_offset[t + 1]; });
-    for (std::size_t t = 0; t < tiles; ++t) tile_offset[t + 1] += tile_offset[t];
-    check_memory(tile_offset[tiles] * sizeof(TileEntry), "mipcells: the cells binned to image tiles");
-    tile_cells.resize(tile_offset[tiles]);
-    std::vector<std::size_t> fill(tile_offset.begin(), tile_offset.end() - 1);
-    for (std::size_t p = 0; p < end; ++p)
-      for_each_tile(p, [&](std::size_t t) { tile_cells[fill[t]++] = {cells_[list[p]], static_cast<std::uint32_t>(p)}; });
+    // Count per (chunk of the list, tile), then fill: in parallel, and in list order within each
+    // tile whatever the thread count.
+    const std::size_t chunks = std::min<std::size_t>(64, std::max<std::size_t>(1, end / 4096));
+    std::vector<std::size_t> at(chunks * tiles, 0);
+#pragma omp parallel for schedule(dynamic, 1) num_threads(threads)
+    for (std::size_t ch = 0; ch < chunks; ++ch)
+      for (std::size_t p = end * ch / chunks; p < end * (ch + 1) / chunks; ++p)
+        for_each_tile(p, [&](std::size_t t) { ++at[ch * tiles + t]; });
+    std::size_t total = 0;
+    for (std::size_t t = 0; t < tiles; ++t) {
+      tile_offset[t] = total;
+      for (std::size_t ch = 0; ch < chunks; ++ch) {
+        const std::size_t n = at[ch * tiles + t];
+        at[ch * tiles + t] = total;
+        total += n;
+      }
+    }
+    tile_offset[tiles] = total;
+    check_memory(total * sizeof(TileEntry), "mipcells: the cells binned to image tiles");
+    tile_cells.resize(total);
+#pragma omp parallel for schedule(dynamic, 1) num_threads(threads)
+    for (std::size_t ch = 0; ch < chunks; ++ch)
+      for (std::size_t p = end * ch / chunks; p < end * (ch + 1) / chunks; ++p)
+        for_each_tile(p, [&](std::size_t t) { tile_cells[at[ch * tiles + t]++] = {cells_[list[p]], static_cast<std::uint32_t>(p)}; });
   }
   // Pixels whose ray meets the (widened) volume box: the only ones that can stop a tile early.
   std::vector<std::uint8_t>& in_box = in_box_;

@@ -269,9 +269,9 @@ class IndependentTest {
 constexpr std::int32_t kOpen = -1;  // no bound: a ray may start (or end) at this voxel
 
 // One sweep of view-set `set` through the voxels whose bit `bit` is set: the front carries, per
-// voxel, the smallest maximum any ray can have collected before reaching it (over the voxels still
-// marked), and a voxel no higher than that (plus the tolerance) loses its bit. The shadowed-voxel
-// sweep runs along the rays, the leading-voxel sweep against them (set ^ 4).
+// voxel, the smallest maximum any ray can have collected over the voxels still marked before
+// reaching it, and a voxel no higher than that (plus the tolerance) loses its bit. The
+// shadowed-voxel sweep runs along the rays, the leading-voxel sweep against them (set ^ 4).
 // Sweeps of different sets run in parallel on the same words, each on its own bit: atomic bit
 // operations, which commute, so the result does not depend on the interleaving.
 void sweep(const std::vector<std::uint16_t>& values, const Grid3& g, int set, std::uint32_t bit, int tolerance,

@@ -35,8 +35,10 @@ struct EliminationOptions {
   std::uint16_t tolerance = 0;
   bool view_sets = false;      // also the 24 direction-dependent sets (the two sweeps)
   // The thesis's replacement: a removed voxel blocks later (higher-valued) tests with the lowest
-  // key that hid it instead of its own (sound: docs/mip-elimination.md).
-  bool replace_removed = true;
+  // key that hid it instead of its own (sound: docs/mip-elimination.md). Off by default: it
+  // removed at most 0.05% more on the phantoms, and it orders the test by value buckets, which
+  // costs parallelism (docs, Table 4.1).
+  bool replace_removed = false;
   int threads = 0;             // 0: all hardware threads; the result does not depend on it
 };
 

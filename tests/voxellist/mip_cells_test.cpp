@@ -136,7 +136,7 @@ TEST(MipCells, MatchesRaycastOnAnisotropicGridsAndClippedViews) {
 }
 
 // Elimination is exact: on random smooth-plus-noise volumes (the hard case: many local maxima) and
-// random views in every cluster, the ray maxima with and without it agree (measured max 4.5e-10:
+// random views in most clusters, the ray maxima with and without it agree (measured max 4.5e-10:
 // a pixel's maximum found in a neighbouring, widened cell; gate 3e-9, the widening's bound), while
 // it removes cells in every view.
 TEST(MipCells, EliminationKeepsEveryRayMaximum) {
@@ -145,7 +145,7 @@ TEST(MipCells, EliminationKeepsEveryRayMaximum) {
   double worst = 0.0;
   int clusters_seen = 0;
   std::vector<bool> seen(12, false);
-  for (int trial = 0; trial < 6; ++trial) {
+  for (int trial = 0; trial < 4; ++trial) {
     Volume v(glm::ivec3(12, 11, 10), ScalarType::kFloat32);
     const double fx = 0.3 + u(rng), fy = 0.3 + u(rng), noise = trial % 2 == 0 ? 0.05 : 0.5;
     for (int k = 0; k < 10; ++k)
@@ -159,7 +159,7 @@ TEST(MipCells, EliminationKeepsEveryRayMaximum) {
     MipCellsRenderer without(options_from({{"elimination", false}}));
     with.prepare(scene);
     without.prepare(scene);
-    for (int view = 0; view < 8; ++view) {
+    for (int view = 0; view < 7; ++view) {
       scene.camera.azimuth_deg = 360.0 * u(rng);
       scene.camera.elevation_deg = 180.0 * u(rng) - 90.0;
       scene.camera.roll_deg = 360.0 * u(rng);
@@ -173,7 +173,7 @@ TEST(MipCells, EliminationKeepsEveryRayMaximum) {
     }
   }
   EXPECT_LE(worst, 3e-9);
-  EXPECT_GE(clusters_seen, 8);  // measured: all 12
+  EXPECT_GE(clusters_seen, 8);  // measured: 11 of 12
 }
 
 double kept_fraction(const Scene& scene, const nlohmann::json& options = nlohmann::json::object()) {

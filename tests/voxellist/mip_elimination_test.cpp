@@ -259,18 +259,22 @@ TEST(MipElimination, ViewSetFollowsTheShearWarpFactorisation) {
   EXPECT_THROW(voxellist::view_set({0.0, 0.0, 0.0}), InputError);
 }
 
-TEST(MipElimination, ImagesUnchangedOnNoise) { expect_invariant(noise({14, 12, 13}, 1), full_with_sets(), "noise"); }
+TEST(MipElimination, ImagesUnchangedOnNoise) {
+  expect_invariant(noise({14, 12, 13}, 1), full_with_sets(), "noise");
+  EliminationOptions o = full_with_sets();
+  o.replace_removed = true;
+  expect_invariant(noise({13, 14, 12}, 14), o, "noise, replacement");
+}
 
 TEST(MipElimination, ImagesUnchangedOnSmoothBlobs) { expect_invariant(blobs({16, 17, 15}, 2), full_with_sets(), "blobs", false); }
 
 TEST(MipElimination, ImagesUnchangedOnPlateaus) {
   expect_invariant(plateaus({16, 13, 12}, 3), full_with_sets(), "plateaus");
-  // Without the replacement, and the fast test alone.
+  // With the replacement, and the fast test alone.
   EliminationOptions o = full_with_sets();
-  o.replace_removed = false;
-  expect_invariant(plateaus({12, 15, 13}, 4), o, "plateaus, no replacement");
-  o.test = EliminationOptions::Test::kFast;
   o.replace_removed = true;
+  expect_invariant(plateaus({12, 15, 13}, 4), o, "plateaus, replacement");
+  o.test = EliminationOptions::Test::kFast;
   expect_invariant(plateaus({13, 12, 14}, 5), o, "plateaus, fast");
 }
 
@@ -324,13 +328,15 @@ TEST(MipElimination, AnotherViewSetChangesSomeImages) {
 // Lossy: with tolerance t (16-bit units) every ray maximum drops by at most t, so the 12-bit value
 // the renderer classifies by drops by at most t * 4095 / 65535 plus one step of rounding; on the
 // grey ramp (intensity = value) and through the bilinear warp (a convex combination) an image
-// channel by at most (t * 4095 / 65535 + 1) / 4095.
+// channel by at most (t * 4095 / 65535 + 1) / 4095 = 0.01856 for t = 1200. Measured: 0.0152 with
+// the full test spending the tolerance, 0.0175 with the shadowed-voxel sweep spending it.
 TEST(MipElimination, ToleranceBoundsTheImageError) {
   const Raw raw = blobs({16, 15, 14}, 10);
   const Scene scene = mip_scene(raw, 40);
   for (const EliminationOptions::Test test : {EliminationOptions::Test::kFull, EliminationOptions::Test::kNone}) {
     EliminationOptions exact = full_with_sets(), lossy = full_with_sets();
     exact.test = lossy.test = test;
+    lossy.replace_removed = true;  // the replacement and the tolerance together
     lossy.tolerance = 1200;
     const EliminationResult r0 = voxellist::eliminate(raw.v, raw.dims, 0, exact);
     const EliminationResult r = voxellist::eliminate(raw.v, raw.dims, 0, lossy);
