@@ -14,15 +14,12 @@
 
 #include "core/io/volume_io.h"
 #include "core/metrics.h"
+#include "tests/support/cli.h"
 
 namespace {
 
 using ::testing::HasSubstr;
 
-struct Result {
-  int code;
-  std::string out, err;
-};
 
 std::filesystem::path tmp_dir(const std::string& name) {
   const auto dir = std::filesystem::path(HVR_TEST_TMP) / "cli" / name;
@@ -30,22 +27,13 @@ std::filesystem::path tmp_dir(const std::string& name) {
   return dir;
 }
 
-std::string slurp(const std::filesystem::path& p) {
-  std::ifstream in(p);
-  std::stringstream s;
-  s << in.rdbuf();
-  return s.str();
-}
 
-Result run(const std::string& args, const std::string& name) {
-  const auto dir = tmp_dir(name);
-  const std::string cmd = std::string(HVR_BINARY) + " " + args + " >" + (dir / "out.txt").string() + " 2>" +
-                          (dir / "err.txt").string();
-  const int status = std::system(cmd.c_str());
-  return {WIFEXITED(status) ? WEXITSTATUS(status) : -1, slurp(dir / "out.txt"), slurp(dir / "err.txt")};
-}
+using Result = hvr::test::CliResult;
+using hvr::test::lines;
+using hvr::test::slurp;
 
-int lines(const std::string& s) { return static_cast<int>(std::count(s.begin(), s.end(), '\n')); }
+Result run(const std::string& args, const std::string& name) { return hvr::test::run_hvr(args, tmp_dir(name)); }
+
 
 TEST(Cli, RendersTheBuiltInSceneAndWritesTheImage) {
   const auto dir = tmp_dir("render");

@@ -18,6 +18,7 @@
 #include "core/io/volume_io.h"
 #include "gl/convolution.h"
 #include "raycast/ray_march.h"
+#include "tests/support/cli.h"
 #include "tests/support/gl.h"
 
 namespace hvr {
@@ -325,10 +326,6 @@ TEST(ConvolutionPlane, FilterSpecErrors) {
 // ---------------------------------------------------------------------------------------------
 // The command line.
 
-struct Result {
-  int code;
-  std::string out, err;
-};
 
 std::filesystem::path tmp_dir(const std::string& name) {
   const auto dir = std::filesystem::path(HVR_TEST_TMP) / "slice" / name;
@@ -336,21 +333,13 @@ std::filesystem::path tmp_dir(const std::string& name) {
   return dir;
 }
 
-std::string slurp(const std::filesystem::path& p) {
-  std::ifstream in(p);
-  std::stringstream s;
-  s << in.rdbuf();
-  return s.str();
-}
 
-Result run(const std::string& args, const std::filesystem::path& dir) {
-  const std::string cmd =
-      std::string(HVR_BINARY) + " " + args + " >" + (dir / "out.txt").string() + " 2>" + (dir / "err.txt").string();
-  const int status = std::system(cmd.c_str());
-  return {WIFEXITED(status) ? WEXITSTATUS(status) : -1, slurp(dir / "out.txt"), slurp(dir / "err.txt")};
-}
+using Result = test::CliResult;
+using test::lines;
+using test::slurp;
 
-int lines(const std::string& s) { return static_cast<int>(std::count(s.begin(), s.end(), '\n')); }
+Result run(const std::string& args, const std::filesystem::path& dir) { return test::run_hvr(args, dir); }
+
 
 std::filesystem::path write_scene(const std::filesystem::path& dir, const std::string& json) {
   std::ofstream(dir / "scene.json") << json;

@@ -20,6 +20,7 @@
 #include "core/errors.h"
 #include "core/io/volume_io.h"
 #include "core/metrics.h"
+#include "tests/support/cli.h"
 #include "tests/support/expect.h"
 #include "tests/support/files.h"
 #include "tests/support/scenes.h"
@@ -651,25 +652,14 @@ TEST(Hvrl, PreviewHasTheExactShapeAndCloseShading) {
 // ---------------------------------------------------------------------------------------------
 // The command line.
 
-struct Result {
-  int code;
-  std::string out, err;
-};
+using Result = test::CliResult;
 
-std::string slurp(const std::filesystem::path& p) {
-  std::ifstream in(p, std::ios::binary);
-  std::stringstream s;
-  s << in.rdbuf();
-  return s.str();
-}
 
-Result run(const std::string& args, const std::filesystem::path& dir) {
-  const std::string cmd = std::string(HVR_BINARY) + " " + args + " >" + (dir / "out.txt").string() + " 2>" + (dir / "err.txt").string();
-  const int status = std::system(cmd.c_str());
-  return {WIFEXITED(status) ? WEXITSTATUS(status) : -1, slurp(dir / "out.txt"), slurp(dir / "err.txt")};
-}
+using test::lines;
+using test::slurp;
 
-int lines(const std::string& s) { return static_cast<int>(std::count(s.begin(), s.end(), '\n')); }
+Result run(const std::string& args, const std::filesystem::path& dir) { return test::run_hvr(args, dir); }
+
 
 const char* kIsoScene = R"({"volume": {"phantom": "shepp-logan", "size": 32}, "mode": "iso", "iso": {"value": 0.15},
   "shading": {"model": "phong"}, "camera": {"azimuth": 30, "elevation": 20}, "image": {"width": 48, "height": 40},
