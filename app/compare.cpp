@@ -33,7 +33,8 @@ void add_compare_command(CLI::App& app) {
   auto* cmd = app.add_subcommand("compare", "Render with each method and measure against the reference");
   cmd->add_option("scene", args->scene, "Scene JSON file (omit for the built-in Marschner–Lobb scene)");
   cmd->add_option("--methods", args->methods,
-                  "Comma-separated methods (default: raycast; for a mesh scene tet-slice, or tet-iso in iso mode)");
+                  "Comma-separated methods (default: raycast; mip: raycast,shearwarp,mipcells; lmip, dmip: raycast,shearwarp;\n"
+                  "for a mesh scene tet-slice, or tet-iso in iso mode)");
   cmd->add_option("--reference", args->reference,
                   "Reference method (default: raycast-analytic for phantoms, else raycast at a fine step; "
                   "tet-raycast for mesh scenes)");
@@ -49,7 +50,13 @@ void add_compare_command(CLI::App& app) {
     const bool mesh = scene.mesh != nullptr;
     if (reference.empty()) reference = mesh ? "tet-raycast" : scene.analytic ? "raycast-analytic" : "raycast";
     std::string methods = args->methods;
-    if (methods.empty()) methods = !mesh ? "raycast" : scene.mode == Mode::kIso ? "tet-iso" : "tet-slice";
+    if (methods.empty()) {
+      // The MIP family by default for its modes, so that a MIP scene is compared across methods.
+      if (mesh) methods = scene.mode == Mode::kIso ? "tet-iso" : "tet-slice";
+      else if (scene.mode == Mode::kMip) methods = "raycast,shearwarp,mipcells";
+      else if (scene.mode == Mode::kLmip || scene.mode == Mode::kDmip) methods = "raycast,shearwarp";
+      else methods = "raycast";
+    }
     // tet-raycast integrates each cell exactly and has no step; the structured casters take one.
     const bool stepped = reference != "tet-raycast";
     if (!stepped && args->reference_step > 0)

@@ -41,7 +41,8 @@ std::vector<std::uint16_t> angiogram(int n) {
     tree.push_back(seg);
     if (seg.radius < 0.8) continue;
     for (int child = 0; child < 2; ++child) {
-      const glm::dvec3 dir = glm::normalize(seg.b - seg.a + glm::dvec3(u(rng) - 0.5, u(rng) - 0.5, u(rng) - 0.5) * 0.9 * glm::length(seg.b - seg.a));
+      const glm::dvec3 dir = glm::normalize(
+          seg.b - seg.a + glm::dvec3(u(rng) - 0.5, u(rng) - 0.5, u(rng) - 0.5) * 0.9 * glm::length(seg.b - seg.a));
       const glm::dvec3 end = glm::clamp(seg.b + dir * (0.25 * n * (0.5 + u(rng))), glm::dvec3(1.0), glm::dvec3(n - 2));
       open.push_back({seg.b, end, seg.radius * 0.75, seg.level * (0.8 + 0.15 * u(rng))});
     }
@@ -62,7 +63,8 @@ std::vector<std::uint16_t> angiogram(int n) {
         }
   }
   std::vector<std::uint16_t> out(count);
-  for (std::size_t i = 0; i < count; ++i) out[i] = static_cast<std::uint16_t>(std::lround(std::clamp(s[i], 0.0f, 1.0f) * 65535.0f));
+  for (std::size_t i = 0; i < count; ++i)
+    out[i] = static_cast<std::uint16_t>(std::lround(std::clamp(s[i], 0.0f, 1.0f) * 65535.0f));
   return out;
 }
 
@@ -72,7 +74,8 @@ std::vector<std::uint16_t> values_of(int phantom, int n) {
   const hvr::phantoms::Phantom p = hvr::phantoms::make_phantom(phantom == 0 ? "shepp-logan" : "marschner-lobb", n);
   const std::vector<float> s = hvr::normalised_samples(p.volume, p.window);
   std::vector<std::uint16_t> out(s.size());
-  for (std::size_t i = 0; i < s.size(); ++i) out[i] = static_cast<std::uint16_t>(std::lround(std::clamp(s[i], 0.0f, 1.0f) * 65535.0f));
+  for (std::size_t i = 0; i < s.size(); ++i)
+    out[i] = static_cast<std::uint16_t>(std::lround(std::clamp(s[i], 0.0f, 1.0f) * 65535.0f));
   return out;
 }
 

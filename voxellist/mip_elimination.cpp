@@ -80,7 +80,8 @@ std::uint8_t valuation(int c, int base, int cap) {
 }
 
 inline std::uint64_t key_of(std::uint16_t value, std::uint8_t rank, std::size_t index) {
-  return (static_cast<std::uint64_t>(value) << 48) | (static_cast<std::uint64_t>(rank) << 32) | static_cast<std::uint64_t>(index);
+  return (static_cast<std::uint64_t>(value) << 48) | (static_cast<std::uint64_t>(rank) << 32) |
+         static_cast<std::uint64_t>(index);
 }
 
 // The direction-independent test (fast: depth 1, full: depth `distance`), bucket by bucket in
@@ -109,7 +110,8 @@ class IndependentTest {
       for (int z = 0; z < g_.dims.z; ++z)
         for (int y = 0; y < g_.dims.y; ++y)
           for (int x = 0; x < g_.dims.x; ++x, ++i)
-            rank_[i] = std::max(along[0][static_cast<std::size_t>(x)], std::max(along[1][static_cast<std::size_t>(y)], along[2][static_cast<std::size_t>(z)]));
+            rank_[i] = std::max(along[0][static_cast<std::size_t>(x)],
+                                std::max(along[1][static_cast<std::size_t>(y)], along[2][static_cast<std::size_t>(z)]));
     }
     std::uint16_t top = floor_;
     std::size_t candidates = 0;
@@ -132,7 +134,8 @@ class IndependentTest {
     {
       std::vector<std::size_t> fill(start.begin(), start.end() - 1);
       for (std::size_t i = 0; i < n; ++i)
-        if (values_[i] >= floor_) order[fill[static_cast<std::size_t>(bucket(values_[i]))]++] = static_cast<std::uint32_t>(i);
+        if (values_[i] >= floor_)
+          order[fill[static_cast<std::size_t>(bucket(values_[i]))]++] = static_cast<std::uint32_t>(i);
     }
     if (replace_) {
       shown_.resize(n);
@@ -183,7 +186,8 @@ class IndependentTest {
   // such rays (a voxel at depth k is an offset (i, j) <= k along (du, dv)), each voxel looked at
   // once: an escaping ray is usually found in about depth_ steps, and a blocked bundle is explored
   // whole, so the blockers noted are the same in any order.
-  bool escapes(const glm::ivec3& p, std::size_t x, int set, std::uint64_t kx, std::uint16_t vx, int b, Lowest& lowest) const {
+  bool escapes(const glm::ivec3& p, std::size_t x, int set, std::uint64_t kx, std::uint16_t vx, int b,
+               Lowest& lowest) const {
     const Walk& k = walks_[static_cast<std::size_t>(set)];
     const int nu = g_.dims[k.u], nv = g_.dims[k.v], nw = g_.dims[k.w];
     const std::ptrdiff_t su = k.du * g_.stride[static_cast<std::size_t>(k.u)];
@@ -216,7 +220,8 @@ class IndependentTest {
       if (row & (1u << i)) continue;
       row |= 1u << i;
       if (i > room_u || j > room_v) return true;  // the ray steps out through a side face
-      if (blocks(static_cast<std::size_t>(static_cast<std::ptrdiff_t>(x) + d * sw + j * sv + i * su), kx, vx, b, lowest))
+      if (blocks(static_cast<std::size_t>(static_cast<std::ptrdiff_t>(x) + d * sw + j * sv + i * su), kx, vx, b,
+                 lowest))
         continue;
       if (d == depth) return true;  // depth_ voxels without a blocker, or the far face next
       stack[static_cast<std::size_t>(++top)] = {static_cast<std::int8_t>(d), static_cast<std::int8_t>(i),
@@ -302,8 +307,10 @@ void sweep(const std::vector<std::uint16_t>& values, const Grid3& g, int set, st
         std::atomic_ref<std::uint32_t> mark(marks[x]);
         if (mark.load(std::memory_order_relaxed) & bit) {
           const std::int32_t value = values[x];
-          if (bound != kOpen && value <= bound + tolerance) mark.fetch_and(~bit, std::memory_order_relaxed);
-          else out = std::max(out, value);
+          if (bound != kOpen && value <= bound + tolerance)
+            mark.fetch_and(~bit, std::memory_order_relaxed);
+          else
+            out = std::max(out, value);
         }
         fresh[static_cast<std::size_t>(v) * nu + static_cast<std::size_t>(u)] = out;
       }
@@ -321,8 +328,8 @@ EliminationResult eliminate(const std::vector<std::uint16_t>& values, glm::ivec3
                      std::to_string(dims.z) + " is empty");
   const Grid3 g(dims);
   if (values.size() != g.count())
-    throw InputError("elimination: " + std::to_string(values.size()) + " values for a grid of " + std::to_string(g.count()) +
-                     " voxels");
+    throw InputError("elimination: " + std::to_string(values.size()) + " values for a grid of " +
+                     std::to_string(g.count()) + " voxels");
   if (g.count() >= (std::size_t{1} << 32))
     throw InputError("elimination: grids of 2^32 voxels or more are not supported");
   if (options.test == EliminationOptions::Test::kFull && (options.distance < 1 || options.distance > 30))
@@ -373,7 +380,8 @@ EliminationResult eliminate(const std::vector<std::uint16_t>& values, glm::ivec3
     r.kept_for_set[static_cast<std::size_t>(i)] = m;
   }
   for (std::size_t i = 0; i < n; ++i)
-    for (std::uint32_t m = r.kept_for_set[i]; m != 0; m &= m - 1) ++r.kept_per_set[static_cast<std::size_t>(std::countr_zero(m))];
+    for (std::uint32_t m = r.kept_for_set[i]; m != 0; m &= m - 1)
+      ++r.kept_per_set[static_cast<std::size_t>(std::countr_zero(m))];
   r.view_set_seconds = std::chrono::duration<double>(Clock::now() - t1).count();
   return r;
 }

@@ -36,7 +36,7 @@ struct EliminationOptions {
   bool view_sets = false;      // also the 24 direction-dependent sets (the two sweeps)
   // The thesis's replacement: a removed voxel blocks later (higher-valued) tests with the lowest
   // key that hid it instead of its own (sound: docs/mip-elimination.md). Off by default: it
-  // removed at most 0.05% more on the phantoms, and it orders the test by value buckets, which
+  // removed at most 0.05 percentage points more on the phantoms, and it orders the test by value buckets, which
   // costs parallelism (docs, Table 4.1).
   bool replace_removed = false;
   int threads = 0;             // 0: all hardware threads; the result does not depend on it
@@ -59,7 +59,8 @@ struct EliminationResult {
 // of the scalar at least as fine as what the renderer compares (the extraction's 16-bit value is;
 // if values[a] >= values[b], the renderer must not see b above a). Voxels below `floor` are never
 // candidates (they map to black; they are neither kept nor counted); lower than every candidate,
-// they can hide none. With tolerance 0 no kept set changes any MIP image of its views; with
+// they can hide none. The renderer must draw exactly the voxels at or above `floor`: a voxel it
+// skips may be the one that stood in for a removed voxel of equal value. With tolerance 0 no kept set changes any MIP image of its views; with
 // tolerance t the ray maxima drop by at most t. InputError on a size mismatch or a bad option.
 EliminationResult eliminate(const std::vector<std::uint16_t>& values, glm::ivec3 dims, std::uint16_t floor,
                             const EliminationOptions& options);

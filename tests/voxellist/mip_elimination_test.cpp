@@ -2,6 +2,10 @@
 // bit unchanged, over a dense grid of directions (ties and axis switches included), or change it
 // by at most the tolerance; hand-made cases the sweeps must keep and must remove; thread-count
 // independence.
+#include "voxellist/mip_elimination.h"
+
+#include <gtest/gtest.h>
+
 #include <algorithm>
 #include <cmath>
 #include <cstdint>
@@ -11,12 +15,9 @@
 #include <string>
 #include <vector>
 
-#include <gtest/gtest.h>
-
 #include "core/errors.h"
 #include "tests/support/scenes.h"
 #include "voxellist/extract.h"
-#include "voxellist/mip_elimination.h"
 #include "voxellist/shear_warp.h"
 
 namespace hvr {
@@ -33,7 +34,9 @@ struct Raw {
   std::size_t index(int i, int j, int k) const { return (static_cast<std::size_t>(k) * dims.y + j) * dims.x + i; }
 };
 
-Raw make_raw(glm::ivec3 dims) { return Raw{dims, std::vector<std::uint16_t>(static_cast<std::size_t>(dims.x) * dims.y * dims.z, 0)}; }
+Raw make_raw(glm::ivec3 dims) {
+  return Raw{dims, std::vector<std::uint16_t>(static_cast<std::size_t>(dims.x) * dims.y * dims.z, 0)};
+}
 
 Raw noise(glm::ivec3 dims, unsigned seed) {
   Raw r = make_raw(dims);
@@ -51,7 +54,8 @@ Raw smoothed_noise(glm::ivec3 dims, unsigned seed) {
       for (int i = 0; i < dims.x; ++i) {
         double s = 0.0;
         for (int c = 0; c < 27; ++c) {
-          const glm::ivec3 q = glm::clamp(glm::ivec3(i + c % 3 - 1, j + c / 3 % 3 - 1, k + c / 9 - 1), glm::ivec3(0), dims - 1);
+          const glm::ivec3 q =
+              glm::clamp(glm::ivec3(i + c % 3 - 1, j + c / 3 % 3 - 1, k + c / 9 - 1), glm::ivec3(0), dims - 1);
           s += n.v[n.index(q.x, q.y, q.z)];
         }
         r.v[r.index(i, j, k)] = static_cast<std::uint16_t>(std::lround(s / 27.0));
@@ -107,7 +111,8 @@ Raw faces(glm::ivec3 dims, unsigned seed) {
         const int on = (i == 0 || i == dims.x - 1) + (j == 0 || j == dims.y - 1) + (k == 0 || k == dims.z - 1);
         // A ray entering through a side face often has its maximum there (the faces are brighter
         // than the inside), whatever the face voxels before it on the face hold.
-        r.v[r.index(i, j, k)] = static_cast<std::uint16_t>((on ? 30000 + on * 8000 : 0) + static_cast<int>(rng() % 20000u));
+        r.v[r.index(i, j, k)] =
+            static_cast<std::uint16_t>((on ? 30000 + on * 8000 : 0) + static_cast<int>(rng() % 20000u));
       }
   return r;
 }
@@ -121,7 +126,8 @@ Scene mip_scene(const Raw& raw, int image, double floor_s = 0.0) {
   // A ramp from the floor up, so that the image is the ray maximum (and no voxel below the floor is
   // extracted); with floor 0 every voxel is.
   if (floor_s > 0.0)
-    s.transfer_function = TransferFunction({{0.0, glm::dvec4(0.0)}, {floor_s, glm::dvec4(0.0)},
+    s.transfer_function = TransferFunction({{0.0, glm::dvec4(0.0)},
+                                            {floor_s, glm::dvec4(0.0)},
                                             {floor_s + 1e-6, glm::dvec4(floor_s, floor_s, floor_s, 1.0)},
                                             {1.0, glm::dvec4(1.0)}});
   else
@@ -158,7 +164,8 @@ View view_from(const Scene& scene, const glm::dvec3& toward_eye) {
   Scene s = scene;
   s.camera.eye = glm::dvec3(scene.volume->dims() - 1) * 0.5 + toward_eye;
   s.camera.target = glm::dvec3(scene.volume->dims() - 1) * 0.5;
-  s.camera.up = std::abs(toward_eye.y) > 0.9 * glm::length(toward_eye) ? glm::dvec3(1.0, 0.0, 0.0) : glm::dvec3(0.0, 1.0, 0.0);
+  s.camera.up =
+      std::abs(toward_eye.y) > 0.9 * glm::length(toward_eye) ? glm::dvec3(1.0, 0.0, 0.0) : glm::dvec3(0.0, 1.0, 0.0);
   return s.view();
 }
 
@@ -180,8 +187,9 @@ std::vector<View> directions(const Scene& scene) {
       for (int z = -1; z <= 1; ++z)
         if (x || y || z) views.push_back(view_from(scene, 40.0 * glm::dvec3(x, y, z)));
   // Near ties: one component a hair larger than another.
-  for (const glm::dvec3& d : {glm::dvec3(1.0, 1.0 + 1e-12, 0.3), glm::dvec3(1.0 + 1e-12, -1.0, 0.2), glm::dvec3(0.4, -1.0, 1.0 + 1e-12),
-                              glm::dvec3(1.0, 0.0, 1e-13), glm::dvec3(-1e-13, 1.0, 0.0)})
+  for (const glm::dvec3& d :
+       {glm::dvec3(1.0, 1.0 + 1e-12, 0.3), glm::dvec3(1.0 + 1e-12, -1.0, 0.2), glm::dvec3(0.4, -1.0, 1.0 + 1e-12),
+        glm::dvec3(1.0, 0.0, 1e-13), glm::dvec3(-1e-13, 1.0, 0.0)})
     views.push_back(view_from(scene, 40.0 * d));
   return views;
 }
@@ -214,7 +222,8 @@ Invariance check_invariance(const Scene& scene, const EliminationResult& r) {
   for (const View& view : directions(scene)) {
     const Image reference = all.render(view);
     const int s = voxellist::view_set(view.forward);
-    if (!per_set[static_cast<std::size_t>(s)]) per_set[static_cast<std::size_t>(s)] = std::make_unique<Mip>(scene, kept_for(r, s));
+    if (!per_set[static_cast<std::size_t>(s)])
+      per_set[static_cast<std::size_t>(s)] = std::make_unique<Mip>(scene, kept_for(r, s));
     out.independent_mismatch += !test::bit_identical(reference, independent.render(view));
     out.set_mismatch += !test::bit_identical(reference, per_set[static_cast<std::size_t>(s)]->render(view));
     ++out.views;
@@ -231,7 +240,8 @@ EliminationOptions full_with_sets() {
 
 // `independent_removes`: whether the direction-independent test is expected to remove anything
 // (on convex blobs it cannot: every voxel is the maximum of the ray tangent to its level set).
-void expect_invariant(const Raw& raw, const EliminationOptions& options, const char* what, bool independent_removes = true) {
+void expect_invariant(const Raw& raw, const EliminationOptions& options, const char* what,
+                      bool independent_removes = true) {
   const Scene scene = mip_scene(raw, 40);
   const EliminationResult r = voxellist::eliminate(raw.v, raw.dims, 0, options);
   ASSERT_EQ(r.kept_for_set.size(), raw.v.size());
@@ -239,7 +249,8 @@ void expect_invariant(const Raw& raw, const EliminationOptions& options, const c
   if (independent_removes) {
     EXPECT_LT(r.kept_independent, r.candidates) << what;
   }
-  for (int s = 0; s < 24; ++s) EXPECT_LT(r.kept_per_set[static_cast<std::size_t>(s)], r.kept_independent) << what << " set " << s;
+  for (int s = 0; s < 24; ++s)
+    EXPECT_LT(r.kept_per_set[static_cast<std::size_t>(s)], r.kept_independent) << what << " set " << s;
   const Invariance inv = check_invariance(scene, r);
   EXPECT_GT(inv.views, 1000u);
   EXPECT_EQ(inv.independent_mismatch, 0u) << what;
@@ -251,7 +262,7 @@ TEST(MipElimination, ViewSetFollowsTheShearWarpFactorisation) {
   // s = -d_u / d_w.
   EXPECT_EQ(voxellist::view_set({0.0, 0.0, 1.0}), 16);
   EXPECT_EQ(voxellist::view_set({0.0, 0.0, -1.0}), 20);
-  EXPECT_EQ(voxellist::view_set({0.2, -0.3, 1.0}), 16 + 2);      // s_u = -0.2 < 0, s_v = 0.3
+  EXPECT_EQ(voxellist::view_set({0.2, -0.3, 1.0}), 16 + 2);       // s_u = -0.2 < 0, s_v = 0.3
   EXPECT_EQ(voxellist::view_set({0.2, -0.3, -1.0}), 16 + 4 + 1);  // s_u = 0.2, s_v = -0.3
   EXPECT_EQ(voxellist::view_set({1.0, 1.0, 0.0}), 0 + 2);         // a tie: x; u = y, s_u = -1
   EXPECT_EQ(voxellist::view_set({0.5, -1.0, -1.0}), 8 + 4 + 1);   // a tie: y; (u, v) = (x, z)
@@ -266,7 +277,9 @@ TEST(MipElimination, ImagesUnchangedOnNoise) {
   expect_invariant(noise({13, 14, 12}, 14), o, "noise, replacement");
 }
 
-TEST(MipElimination, ImagesUnchangedOnSmoothBlobs) { expect_invariant(blobs({16, 17, 15}, 2), full_with_sets(), "blobs", false); }
+TEST(MipElimination, ImagesUnchangedOnSmoothBlobs) {
+  expect_invariant(blobs({16, 17, 15}, 2), full_with_sets(), "blobs", false);
+}
 
 TEST(MipElimination, ImagesUnchangedOnPlateaus) {
   expect_invariant(plateaus({16, 13, 12}, 3), full_with_sets(), "plateaus");
@@ -344,7 +357,8 @@ TEST(MipElimination, ToleranceBoundsTheImageError) {
       EXPECT_LT(r.kept_independent, r0.kept_independent * 9 / 10);
     }
     std::size_t kept0 = 0, kept = 0;
-    for (int s = 0; s < 24; ++s) kept0 += r0.kept_per_set[static_cast<std::size_t>(s)], kept += r.kept_per_set[static_cast<std::size_t>(s)];
+    for (int s = 0; s < 24; ++s)
+      kept0 += r0.kept_per_set[static_cast<std::size_t>(s)], kept += r.kept_per_set[static_cast<std::size_t>(s)];
     EXPECT_LT(kept, kept0);
     const double bound = (lossy.tolerance * 4095.0 / 65535.0 + 1.0) / 4095.0 + 1e-6;
     Mip all(scene, {});
@@ -353,7 +367,8 @@ TEST(MipElimination, ToleranceBoundsTheImageError) {
     double worst = 0.0;
     for (const View& view : directions(scene)) {
       const int s = voxellist::view_set(view.forward);
-      if (!per_set[static_cast<std::size_t>(s)]) per_set[static_cast<std::size_t>(s)] = std::make_unique<Mip>(scene, kept_for(r, s));
+      if (!per_set[static_cast<std::size_t>(s)])
+        per_set[static_cast<std::size_t>(s)] = std::make_unique<Mip>(scene, kept_for(r, s));
       const Image reference = all.render(view);
       worst = std::max(worst, max_abs(reference, independent.render(view)));
       worst = std::max(worst, max_abs(reference, per_set[static_cast<std::size_t>(s)]->render(view)));
@@ -398,8 +413,7 @@ TEST(MipElimination, ConstantVolumeKeepsTheEntryFacesOfEachSet) {
   const EliminationResult e = voxellist::eliminate(r.v, r.dims, 0, o);
   for (int s = 0; s < 24; ++s) EXPECT_EQ(e.kept_per_set[static_cast<std::size_t>(s)], 1000u - 729u) << s;
   for (std::size_t i = 0; i < r.v.size(); ++i)
-    for (int s = 0; s < 24; s += 8)
-      ASSERT_EQ((e.kept_for_set[i] >> s) & 0xFu, (e.kept_for_set[i] >> (s + 4)) & 0xFu);
+    for (int s = 0; s < 24; s += 8) ASSERT_EQ((e.kept_for_set[i] >> s) & 0xFu, (e.kept_for_set[i] >> (s + 4)) & 0xFu);
 }
 
 // Large buckets of equal-ish values (plateaus plus a little noise), so that the buckets' voxels
