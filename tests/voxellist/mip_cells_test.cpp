@@ -136,7 +136,7 @@ TEST(MipCells, MatchesRaycastOnAnisotropicGridsAndClippedViews) {
 }
 
 // Elimination is exact: on random smooth-plus-noise volumes (the hard case: many local maxima) and
-// random views in most clusters, the ray maxima with and without it agree (measured max 4.5e-10:
+// random views in most clusters, the ray maxima with and without it agree (measured max 3.8e-10:
 // a pixel's maximum found in a neighbouring, widened cell; gate 3e-9, the widening's bound), while
 // it removes cells in every view.
 TEST(MipCells, EliminationKeepsEveryRayMaximum) {
