@@ -41,8 +41,9 @@ std::vector<std::uint16_t> angiogram(int n) {
     tree.push_back(seg);
     if (seg.radius < 0.8) continue;
     for (int child = 0; child < 2; ++child) {
-      const glm::dvec3 dir = glm::normalize(
-          seg.b - seg.a + glm::dvec3(u(rng) - 0.5, u(rng) - 0.5, u(rng) - 0.5) * 0.9 * glm::length(seg.b - seg.a));
+      glm::dvec3 jitter;  // drawn z, y, x in turn: argument order is unspecified, and GCC's was this
+      for (int a = 2; a >= 0; --a) jitter[a] = u(rng) - 0.5;
+      const glm::dvec3 dir = glm::normalize(seg.b - seg.a + jitter * 0.9 * glm::length(seg.b - seg.a));
       const glm::dvec3 end = glm::clamp(seg.b + dir * (0.25 * n * (0.5 + u(rng))), glm::dvec3(1.0), glm::dvec3(n - 2));
       open.push_back({seg.b, end, seg.radius * 0.75, seg.level * (0.8 + 0.15 * u(rng))});
     }

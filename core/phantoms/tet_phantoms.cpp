@@ -180,7 +180,13 @@ TetPhantom delaunay_ball(const TetPhantomParams& params, const std::string& what
   std::mt19937_64 rng(params.seed);
   std::size_t n = 0;
   while (n < interior) {
-    const glm::dvec3 p(2.0 * unit_random(rng) - 1.0, 2.0 * unit_random(rng) - 1.0, 2.0 * unit_random(rng) - 1.0);
+    // One draw per statement: the order of a constructor's arguments is unspecified (GCC draws
+    // right to left, clang left to right), and the phantom must not depend on the compiler. z, y,
+    // x is the order GCC drew, which the documented figures were measured on.
+    const double z = 2.0 * unit_random(rng) - 1.0;
+    const double y = 2.0 * unit_random(rng) - 1.0;
+    const double x = 2.0 * unit_random(rng) - 1.0;
+    const glm::dvec3 p(x, y, z);
     if (glm::dot(p, p) >= 1.0) continue;
     in.pointlist[3 * n] = p.x;
     in.pointlist[3 * n + 1] = p.y;

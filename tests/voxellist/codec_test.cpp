@@ -150,7 +150,9 @@ TEST(Codec, ChannelsRoundTripBitForBit) {
     EXPECT_EQ(codec::decode_gradients(codec::encode_gradients(codes14, p, 14), p, 14), codes14) << n;
     const std::vector<float> m = codec::decode_magnitudes(codec::encode_magnitudes(magnitudes, p), p);
     ASSERT_EQ(m.size(), n);
-    EXPECT_EQ(std::memcmp(m.data(), magnitudes.data(), 4 * n), 0) << n;
+    if (n > 0) {  // data() may be null when empty, and memcmp must not be given null
+      EXPECT_EQ(std::memcmp(m.data(), magnitudes.data(), 4 * n), 0) << n;
+    }
     EXPECT_EQ(codec::decode_hidden(codec::encode_hidden(hidden, p), p), hidden) << n;
   }
   // Fibonacci frequencies give a Huffman tree deeper than the 24-bit limit: the limited code

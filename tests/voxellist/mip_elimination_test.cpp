@@ -68,7 +68,13 @@ Raw blobs(glm::ivec3 dims, unsigned seed) {
   std::mt19937 rng(seed);
   std::uniform_real_distribution<double> at(0.0, 1.0);
   std::vector<glm::dvec4> c;  // centre, width
-  for (int n = 0; n < 4; ++n) c.emplace_back(at(rng) * dims.x, at(rng) * dims.y, at(rng) * dims.z, 1.5 + 3.0 * at(rng));
+  for (int n = 0; n < 4; ++n) {
+    // One draw per statement: a constructor's arguments are drawn in an unspecified order (GCC
+    // right to left, clang left to right: two different volumes). This is GCC's order, the volume
+    // the figures in these comments were measured on.
+    const double w = 1.5 + 3.0 * at(rng), z = at(rng) * dims.z, y = at(rng) * dims.y, x = at(rng) * dims.x;
+    c.emplace_back(x, y, z, w);
+  }
   for (int k = 0; k < dims.z; ++k)
     for (int j = 0; j < dims.y; ++j)
       for (int i = 0; i < dims.x; ++i) {
