@@ -51,7 +51,14 @@ std::vector<Row> empty_and_tiny(const Context& context) {
 
 }  // namespace
 
+void register_cases_10_11_18();
+void register_cases_12_13_16();
+void register_cases_14_15();
+
 void register_cases_10_to_18() {
+  register_cases_10_11_18();
+  register_cases_12_13_16();
+  register_cases_14_15();
   register_case(17, "empty and tiny volumes", empty_and_tiny);
 }
 
