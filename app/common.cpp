@@ -56,6 +56,7 @@ TimedRender render_timed(const Scene& scene, const std::string& method, const nl
   renderer->prepare(scene);
   out.prepare_ms = std::chrono::duration<double, std::milli>(clock::now() - t0).count();
   out.prepare_stats = renderer->prepare_stats();
+  out.memory_bytes = renderer->memory_bytes();
   const View view = scene.view();
   for (int i = 0; i < warmups + frames; ++i) {
     FrameStats stats;

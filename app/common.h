@@ -3,6 +3,7 @@
 
 #include <filesystem>
 #include <memory>
+#include <cstdint>
 #include <string>
 #include <vector>
 
@@ -26,6 +27,7 @@ struct TimedRender {
   FrameStats stats;          // of the last frame
   double prepare_ms = 0.0;
   std::vector<std::pair<std::string, double>> prepare_stats;
+  std::uint64_t memory_bytes = 0;  // what the method built for the scene (Renderer::memory_bytes)
   double median_ms = 0.0;    // over `frames` timed frames after the warm-ups
   std::vector<double> frame_ms;
 };

@@ -5,6 +5,7 @@
 #include <optional>
 #include <iostream>
 
+#include "app/bench_suite.h"
 #include "app/commands.h"
 #include "app/common.h"
 #include "app/sheet.h"
@@ -134,6 +135,21 @@ void add_demo_command(CLI::App& app) {
       return ComparisonRow{s.label, std::move(r), e};
     };
     std::vector<Tile> tiles;
+    // The same figures as hvr bench writes them (results.csv/json/md) and its speed/error plot:
+    // one curve per method, one scene per mode.
+    std::vector<bench::Measurement> measured;
+    bench::RunInfo run_info = bench::describe_run(args->threads);
+    run_info.command = "hvr demo --size " + std::to_string(args->size) + " --image " + std::to_string(args->image) +
+                       " --frames " + std::to_string(args->frames);
+    run_info.frames = args->frames;
+    run_info.warmups = 2;
+    auto measure = [&](const std::string& scene, const Setting& s, const ComparisonRow& row) {
+      // The plot labels a point "series setting": the setting is the label less its method.
+      std::string setting = s.label.starts_with(s.method) ? s.label.substr(s.method.size()) : s.label;
+      if (!setting.empty() && setting.front() == ' ') setting.erase(0, 1);
+      measured.push_back(bench::measurement_of(scene, s.method, s.method, setting.empty() ? "default" : setting,
+                                               row.result, row.error, row.result.memory_bytes));
+    };
     const int factor = std::max(1, args->image / 128);
     nlohmann::json all = nlohmann::json::object();
     std::string markdown = "# hvr demo\n\nMarschner–Lobb " + std::to_string(args->size) + "^3, " +
@@ -146,6 +162,7 @@ void add_demo_command(CLI::App& app) {
       const Scene scene = parse_scene(doc, "<demo " + c.file + ">", dir);
       std::cerr << "demo " << c.file << ": reference (raycast-analytic step 0.05) ...\n";
       const TimedRender ref = render_timed(scene, "raycast-analytic", {{"step", 0.05}}, args->threads, 1, 0);
+      run_info.references.emplace_back(c.file, "raycast-analytic step=0.05");
       io::write_image(ref.image, dir / (c.file + "_reference.png"));
       tiles.push_back(tile_of(ref.image, factor, c.file + " reference", "raycast-analytic 0.05"));
       std::vector<ComparisonRow> rows;
@@ -155,6 +172,7 @@ void add_demo_command(CLI::App& app) {
         std::optional<ComparisonRow> row = run(scene, ref, s, c.file + "_" + std::to_string(i));
         if (!row) continue;
         tiles.push_back(tile_of(row->result.image, factor, c.file + " " + row->label, figures_of(*row)));
+        measure(c.file, s, *row);
         rows.push_back(std::move(*row));
       }
       const std::string table = format_table(rows, "raycast-analytic step 0.05");
@@ -190,6 +208,7 @@ void add_demo_command(CLI::App& app) {
       const Scene scene = parse_scene(doc, "<demo " + c.file + ">", dir);
       std::cerr << "demo " << c.file << ": reference (tet-raycast) ...\n";
       const TimedRender ref = render_timed(scene, "tet-raycast", nlohmann::json::object(), args->threads, 1, 0);
+      run_info.references.emplace_back(c.file, "tet-raycast (exact)");
       io::write_image(ref.image, dir / (c.file + "_reference.png"));
       tiles.push_back(tile_of(ref.image, factor, c.file + " reference", "tet-raycast (exact)"));
       std::vector<ComparisonRow> rows;
@@ -198,6 +217,7 @@ void add_demo_command(CLI::App& app) {
         std::optional<ComparisonRow> row = run(scene, ref, s, c.file + "_" + std::to_string(i));
         if (!row) continue;
         tiles.push_back(tile_of(row->result.image, factor, c.file + " " + row->label, figures_of(*row)));
+        measure(c.file, s, *row);
         rows.push_back(std::move(*row));
       }
       const std::string table = format_table(rows, "tet-raycast (exact)");
@@ -212,6 +232,12 @@ void add_demo_command(CLI::App& app) {
     markdown += "\n`sheet.png`: one labelled tile per setting, mode by mode (each mode's reference first), with "
                 "its median frame time and RMSE against the reference.\n";
     io::write_text_atomic(dir / "table.json", all.dump(2) + "\n");
+    bench::write_results(dir, run_info, measured);
+    const bool plotted = bench::run_plot_script(dir);
+    if (plotted)
+      markdown += "\n`error_vs_time_<mode>.png`: RMSE against the median frame time per mode, one curve per method, the "
+                  "Pareto front highlighted; `results.csv`, `results.json` and `results.md` hold the figures as `hvr "
+                  "bench` writes them.\n";
     io::write_text_atomic(dir / "README.md", markdown);
     std::cout << "\nwrote " << (dir / "sheet.png").string() << ", tables and images in " << dir.string() << "\n";
   });

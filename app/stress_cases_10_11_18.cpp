@@ -1,8 +1,240 @@
 // Hard cases 10, 11 and 18 of shared/HARD-CASES.md: depth unprojection, perspective sweep planes, quantised ranges.
+// The measured tables are in docs/stress.md (section "Cases 10, 11 and 18").
+#include <algorithm>
+#include <cmath>
+#include <limits>
+
+#include "app/common.h"
 #include "app/stress.h"
+#include "app/stress_cases_1_9.h"
+#include "core/errors.h"
+#include "gl/errors.h"
 
 namespace hvr::app::stress {
 
-void register_cases_10_11_18() {}
+namespace {
+
+using c19::clip_box;
+using c19::covered;
+using c19::key_number;
+using c19::linear_segment;
+using c19::masked_error;
+using c19::MaskedError;
+using c19::per_ray_image;
+using c19::render_or_refuse;
+using c19::silhouette;
+
+// A timed render (one prepare, `context.frames` frames, no warm-up), or a "refused" report row.
+std::optional<TimedRender> timed_or_refuse(std::vector<Row>& rows, const Scene& scene, const std::string& method,
+                                           const nlohmann::json& options, const std::string& setting,
+                                           const Context& context) {
+  std::string why;
+  try {
+    return render_timed(scene, method, options, context.threads, context.frames, 0);
+  } catch (const InputError& e) {
+    why = e.what();
+  } catch (const gl::GlError& e) {
+    why = e.what();
+  }
+  Row r = report(method, setting, "refused", 1.0);
+  r.note = why;
+  rows.push_back(std::move(r));
+  return std::nullopt;
+}
+
+// Largest per-channel difference (LSB of associated RGBA) and the number of pixels where
+// `actual` is below `reference` by more than 1 LSB in some channel (missing light).
+struct Difference {
+  double max_lsb = 0.0;
+  std::size_t darker = 0;
+};
+Difference difference(const Image& actual, const Image& reference) {
+  HVR_CHECK(actual.width() == reference.width() && actual.height() == reference.height());
+  Difference d;
+  for (std::size_t i = 0; i < actual.pixels().size(); ++i) {
+    bool dark = false;
+    for (int c = 0; c < 4; ++c) {
+      const double delta = (static_cast<double>(actual.pixels()[i][c]) - reference.pixels()[i][c]) * 255.0;
+      d.max_lsb = std::isfinite(delta) ? std::max(d.max_lsb, std::abs(delta)) : std::numeric_limits<double>::infinity();
+      dark = dark || delta < -1.0;
+    }
+    d.darker += dark;
+  }
+  return d;
+}
+
+// RMSE in LSB over the four channels of the pixels `mask` marks.
+double region_rmse(const Image& actual, const Image& reference, const std::vector<char>& mask) {
+  double sum = 0.0;
+  std::size_t n = 0;
+  for (std::size_t i = 0; i < mask.size(); ++i) {
+    if (!mask[i]) continue;
+    for (int c = 0; c < 4; ++c) {
+      const double delta = (static_cast<double>(actual.pixels()[i][c]) - reference.pixels()[i][c]) * 255.0;
+      sum += delta * delta;
+    }
+    ++n;
+  }
+  return n ? std::sqrt(sum / (4.0 * static_cast<double>(n))) : std::numeric_limits<double>::quiet_NaN();
+}
+
+// ---------------------------------------------------------------------------------------------
+// Case 10: depth-buffer precision when the hybrid method unprojects its texture pass's depth.
+// Three Gaussian blobs in an otherwise empty float volume (quick 128^3, full 256^3), perspective
+// (fov 30, azimuth 30, elevation 20); the transfer function is exactly transparent below 0.1, so
+// almost every ray is leapt. hybrid's `far_over_near` pulls the near plane to far / ratio, for
+// ratio in {1e2, 1e4, 1e6}, with each depth precision it offers (`depth` float: reversed float
+// depth; 24: 24-bit fixed point). Reference: the non-leaping image, which is the reference ray
+// caster at the same step and early termination (hybrid has no switch that turns leaping off, and
+// docs/hybrid.md says it takes exactly the ray caster's lattice samples inside its span, so any
+// difference is a sample the leap skipped). Gates (HARD-CASES #10): f/n <= 1e4: max <= 1 LSB;
+// 1e6: no pixel darker than the non-leaping image by more than 1 LSB. The ray caster's own leap
+// (empty_space_skipping, no depth buffer) gets the max gate at every ratio-free setting. Speed-up
+// (non-leaping time / leaping time, one frame each) is a report row: speed is never gated.
+std::vector<Row> depth_unprojection(const Context& context) {
+  const int n = context.quick ? 128 : 256, image = context.quick ? 128 : 256;
+  Volume volume(glm::ivec3(n), ScalarType::kFloat32);
+  struct Blob {
+    glm::dvec3 centre;
+    double width, peak;
+  };
+  const std::vector<Blob> blobs = {{{0.30, 0.35, 0.40}, 0.06, 1.0}, {{0.66, 0.60, 0.52}, 0.05, 0.9},
+                                   {{0.50, 0.28, 0.72}, 0.04, 0.8}};
+  for (int k = 0; k < n; ++k)
+    for (int j = 0; j < n; ++j)
+      for (int i = 0; i < n; ++i) {
+        const glm::dvec3 p = glm::dvec3(i, j, k) / static_cast<double>(n - 1);
+        double v = 0.0;
+        for (const Blob& b : blobs) {
+          const glm::dvec3 d = p - b.centre;
+          v += b.peak * std::exp(-glm::dot(d, d) / (2.0 * b.width * b.width));
+        }
+        volume.set_value(volume.index(i, j, k), v);
+      }
+  Scene scene = volume_scene(std::move(volume), "case 10 blobs", image);
+  scene.window = {0.0, 1.0};
+  scene.camera.projection = Projection::kPerspective;
+  scene.camera.azimuth_deg = 30.0;
+  scene.camera.elevation_deg = 20.0;
+  scene.transfer_function = TransferFunction({{0.0, {0, 0, 0, 0}},
+                                              {0.1, {0.2, 0.3, 1.0, 0.0}},
+                                              {0.5, {1.0, 0.6, 0.3, 0.04}},
+                                              {1.0, {1.0, 1.0, 0.8, 0.15}}});
+  const nlohmann::json ray_options = {{"step", 0.25}, {"early_termination", 1.0}};
+  std::vector<Row> rows;
+  const auto full = timed_or_refuse(rows, scene, "raycast", ray_options, "non-leaping", context);
+  if (!full) return rows;
+  rows.push_back(at_most("raycast", "non-leaping", "nan_pixels", static_cast<double>(non_finite_pixels(full->image)), 0.0));
+  {
+    nlohmann::json options = ray_options;
+    options["empty_space_skipping"] = true;
+    if (const auto leap = timed_or_refuse(rows, scene, "raycast", options, "empty_space_skipping", context)) {
+      const Difference d = difference(leap->image, full->image);
+      rows.push_back(at_most("raycast", "empty_space_skipping", "max_lsb", d.max_lsb, 1.0));
+      rows.push_back(report("raycast", "empty_space_skipping", "speedup", full->median_ms / leap->median_ms));
+    }
+  }
+  for (const std::string depth : {"float", "24"}) {
+    for (const double ratio : {1e2, 1e4, 1e6}) {
+      const std::string setting = "depth " + depth + " f/n " + key_number(ratio);
+      nlohmann::json options = ray_options;
+      options["depth"] = depth;
+      options["far_over_near"] = ratio;
+      const auto leap = timed_or_refuse(rows, scene, "hybrid", options, setting, context);
+      if (!leap) break;  // a refusal is the same at every ratio
+      const Difference d = difference(leap->image, full->image);
+      rows.push_back(at_most("hybrid", setting, "nan_pixels", static_cast<double>(non_finite_pixels(leap->image)), 0.0));
+      if (ratio <= 1e4) {
+        rows.push_back(at_most("hybrid", setting, "max_lsb", d.max_lsb, 1.0));
+        rows.push_back(report("hybrid", setting, "darker_pixels_over_1lsb", static_cast<double>(d.darker)));
+      } else {
+        rows.push_back(report("hybrid", setting, "max_lsb", d.max_lsb));
+        rows.push_back(at_most("hybrid", setting, "darker_pixels_over_1lsb", static_cast<double>(d.darker), 0.0));
+      }
+      rows.push_back(report("hybrid", setting, "speedup", full->median_ms / leap->median_ms));
+    }
+  }
+  return rows;
+}
+
+// ---------------------------------------------------------------------------------------------
+// Case 11: perspective sweep planes with a 90-degree field of view. A linear ramp
+// s = (x + y/2) / (x_max + y_max/2) on a wide, thin float slab (quick 96x96x16, full 160x160x24,
+// unit spacing) seen from close above its top face, so the slab fills the whole image and the
+// corner rays (54.7 degrees off the axis) cross it with a 1.7x longer chord than the centre ray.
+// Reference: analytic. Trilinear interpolation reproduces a linear field, so s is linear along
+// every ray and c19::linear_segment integrates the piecewise-linear transfer function exactly
+// (HARD-CASES §1.2); no reference renderer is involved.
+// Regions (pixel centres in NDC, x and y in [-1, 1]): centre = |x| <= 0.25 and |y| <= 0.25 (rays
+// within 19 degrees of the axis); corners = |x| >= 0.75 and |y| >= 0.75 (rays 47 to 55 degrees off
+// it, where the step length and opacity correction per ray differ most from the centre's).
+// Gates (HARD-CASES #11): Approx over the image (silhouettes left out of max and > 4 LSB), and
+// corner RMSE <= 1.5 x centre RMSE, for sweep and every other method that draws perspective.
+std::vector<Row> perspective_sweep(const Context& context) {
+  const glm::ivec3 dims = context.quick ? glm::ivec3(96, 96, 16) : glm::ivec3(160, 160, 24);
+  const int image = context.quick ? 64 : 256;
+  Volume volume(dims, ScalarType::kFloat32);
+  const double top = (dims.x - 1) + 0.5 * (dims.y - 1);
+  for (int k = 0; k < dims.z; ++k)
+    for (int j = 0; j < dims.y; ++j)
+      for (int i = 0; i < dims.x; ++i) volume.set_value(volume.index(i, j, k), i + 0.5 * j);
+  Scene scene = volume_scene(std::move(volume), "case 11 slab", image);
+  scene.window = {0.0, top};
+  scene.transfer_function = TransferFunction({{0.0, {0.2, 0.4, 1.0, 0.01}},
+                                              {0.5, {0.3, 1.0, 0.3, 0.04}},
+                                              {1.0, {1.0, 0.3, 0.2, 0.02}}});
+  scene.camera.projection = Projection::kPerspective;
+  scene.camera.fov_y_deg = 90.0;
+  // Above the top face at 0.6 of the half-width: the corner ray meets the top face at 0.6 and the
+  // bottom face at 0.6 + depth / half-width of the half-width, inside the slab. A small offset
+  // keeps rays off the grid's symmetry planes.
+  const glm::dvec3 centre = 0.5 * glm::dvec3(dims - 1);
+  const double height = 0.6 * centre.x;
+  scene.camera.eye = glm::dvec3(centre.x + 1.3, centre.y + 0.7, (dims.z - 1) + height);
+  glm::dvec3 lo, hi;
+  scene.domain(lo, hi);
+  const Image reference = per_ray_image(scene, [&](const Ray& ray) {
+    const auto span = clip_box(ray, lo, hi);
+    if (!span) return glm::dvec4(0.0);
+    const glm::dvec3 a = ray.origin + span->first * ray.direction, b = ray.origin + span->second * ray.direction;
+    return linear_segment(scene.transfer_function, scene.reference_length, (a.x + 0.5 * a.y) / top,
+                          (b.x + 0.5 * b.y) / top, span->second - span->first);
+  });
+  const std::vector<char> edge = silhouette(covered(reference, 0.5f / 255.0f), image, image);
+  std::vector<char> centre_region(edge.size(), 0), corner_region(edge.size(), 0);
+  for (int y = 0; y < image; ++y)
+    for (int x = 0; x < image; ++x) {
+      const double u = std::abs(2.0 * (x + 0.5) / image - 1.0), v = std::abs(2.0 * (y + 0.5) / image - 1.0);
+      const std::size_t i = static_cast<std::size_t>(y) * image + x;
+      centre_region[i] = u <= 0.25 && v <= 0.25;
+      corner_region[i] = u >= 0.75 && v >= 0.75;
+    }
+  std::vector<Row> rows;
+  // The slab must fill the image for the corner region to mean anything.
+  const std::size_t uncovered = edge.size() - c19::count(covered(reference, 0.5f / 255.0f));
+  rows.push_back(at_most("-", "", "uncovered_reference_pixels", static_cast<double>(uncovered), 0.0));
+  for (const std::string& method : volume_methods()) {
+    const auto out = render_or_refuse(rows, scene, method, nlohmann::json::object(), "perspective 90", context);
+    if (!out) continue;
+    const MaskedError e = masked_error(*out, reference, edge);
+    rows.push_back(at_most(method, "perspective 90", "nan_pixels", static_cast<double>(e.non_finite), 0.0));
+    rows.push_back(at_most(method, "perspective 90", "rmse_lsb", e.rmse_lsb, 2.0));
+    rows.push_back(at_most(method, "perspective 90", "max_lsb_off_silhouette", e.max_lsb, 8.0));
+    rows.push_back(at_most(method, "perspective 90", "above_4lsb_%", 100.0 * e.fraction_above_4, 0.1));
+    const double centre_rmse = region_rmse(*out, reference, centre_region);
+    const double corner_rmse = region_rmse(*out, reference, corner_region);
+    rows.push_back(report(method, "perspective 90", "centre_rmse_lsb", centre_rmse));
+    rows.push_back(report(method, "perspective 90", "corner_rmse_lsb", corner_rmse));
+    rows.push_back(at_most(method, "perspective 90", "corner_over_centre_rmse", corner_rmse / centre_rmse, 1.5));
+  }
+  return rows;
+}
+
+}  // namespace
+
+void register_cases_10_11_18() {
+  register_case(10, "24-bit depth unprojection", depth_unprojection);
+  register_case(11, "perspective sweep planes", perspective_sweep);
+}
 
 }  // namespace hvr::app::stress

@@ -284,3 +284,22 @@ TEST(Cli, MeshFilesRenderCompareAndRefuseVolumeMethods) {
 }
 
 }  // namespace
+
+// The demo's tables and its bench-style results describe the same renders: one results.csv row per
+// row of the per-mode tables, every error finite (a NaN image or a lost row would show here).
+TEST(Cli, DemoWritesTheSheetTablesAndResultsForTheSameRenders) {
+  const auto dir = tmp_dir("demo");
+  std::filesystem::remove_all(dir / "out");
+  const Result r = run("demo --size 9 --image 32 --frames 1 -o " + (dir / "out").string(), "demo");
+  ASSERT_EQ(r.code, 0) << r.err;
+  const hvr::Image sheet = hvr::io::read_image(dir / "out" / "sheet.png");
+  EXPECT_GT(sheet.width(), 32);
+  int table_rows = 0;
+  for (const auto& e : std::filesystem::directory_iterator(dir / "out"))
+    if (e.path().filename().string().ends_with("_table.csv")) table_rows += lines(slurp(e.path())) - 1;
+  const std::string csv = slurp(dir / "out" / "results.csv");
+  EXPECT_GT(table_rows, 20);
+  EXPECT_EQ(lines(csv) - 1, table_rows);
+  EXPECT_EQ(csv.find("nan"), std::string::npos) << csv;
+  EXPECT_FALSE(slurp(dir / "out" / "results.json").empty());
+}
