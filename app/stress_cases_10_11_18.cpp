@@ -2,6 +2,7 @@
 // The measured tables are in docs/stress.md (section "Cases 10, 11 and 18").
 #include <algorithm>
 #include <cmath>
+#include <functional>
 #include <limits>
 
 #include "app/common.h"
@@ -230,11 +231,121 @@ std::vector<Row> perspective_sweep(const Context& context) {
   return rows;
 }
 
+// ---------------------------------------------------------------------------------------------
+// Case 18: 16-bit and float ranges quantised to 8 or 12 bits. Orthographic (azimuth 30, elevation
+// 20), quick 48^3 at 64^2, full 64^3 at 128^2. Scenes:
+// - "ramp16": uint16 ramp 0 ... 65535 along x, window the full range, a smooth four-point function.
+// - "window 40": uint16 ramp of slope 1 raw unit per voxel around 32768, one voxel at 0 and one at
+//   65535 (corners; both classify as the window's ends either way) so the data range is the full
+//   16 bits, and the scene window [32748, 32788]: 40 raw units, less than one 8-bit code (257
+//   units) of the data range. A path that quantises the data range to 8 bits before windowing
+//   sees the whole window as one or two codes.
+// - "tf 40 of 65535": the same volume, window the full range, the transfer function's breakpoints
+//   40 raw units apart (2.5 entries of a 4096-entry table).
+// - "ct12 float32" and "ct12 uint16+1024": the signed 12-bit CT range -1024 ... 3071 (65 per voxel
+//   along x), window [-160, 240] (a soft-tissue window). core/volume.h's ScalarType has no signed
+//   16-bit type (uint8, uint16, float32), so the signed values are stored as float32 and as uint16
+//   with the DICOM-style offset 1024 (window shifted with them); both must give the same image.
+// - "window 40 iso" and "window 40 mip": the "window 40" volume as an iso-surface at the window's
+//   centre and as MIP, for the methods that draw only those modes (gl-iso, mipcells).
+// Reference: the reference ray caster on the same data at step 0.05 (float samples of the
+// normalised values, so no quantisation; its default step is gated too). Gate (HARD-CASES #18):
+// every method's default pipeline within 2 LSB off silhouettes. The plain 8-bit results are report
+// rows: gl-iso's `bits 8` (data texture) and slice2d/slice3d's `precision rgba8` (accumulation).
+std::vector<Row> quantised_ranges(const Context& context) {
+  const int n = context.quick ? 48 : 64, image = context.quick ? 64 : 128;
+  const auto make = [&](ScalarType type, const std::function<double(int)>& along_x) {
+    Volume v(glm::ivec3(n), type);
+    for (int k = 0; k < n; ++k)
+      for (int j = 0; j < n; ++j)
+        for (int i = 0; i < n; ++i) v.set_value(v.index(i, j, k), along_x(i));
+    return v;
+  };
+  const TransferFunction smooth({{0.0, {0.2, 0.4, 1.0, 0.0}},
+                                 {0.3, {0.3, 1.0, 0.3, 0.03}},
+                                 {0.7, {1.0, 0.8, 0.2, 0.01}},
+                                 {1.0, {1.0, 0.2, 0.2, 0.05}}});
+  const TransferFunction window_tf({{0.0, {0.2, 0.4, 1.0, 0.0}}, {0.5, {0.3, 1.0, 0.3, 0.03}}, {1.0, {1.0, 0.3, 0.2, 0.05}}});
+  struct Spec {
+    std::string name;
+    Scene scene;
+  };
+  std::vector<Spec> specs;
+  const auto add = [&](const std::string& name, Volume v, ValueWindow window, const TransferFunction& tf, Mode mode) {
+    Scene s = volume_scene(std::move(v), "case 18 " + name, image);
+    s.window = window;
+    s.transfer_function = tf;
+    s.mode = mode;
+    s.camera.azimuth_deg = 30.0;
+    s.camera.elevation_deg = 20.0;
+    specs.push_back({name, std::move(s)});
+  };
+  add("ramp16", make(ScalarType::kUint16, [&](int i) { return std::round(65535.0 * i / (n - 1)); }), {0.0, 65535.0},
+      smooth, Mode::kDvr);
+  const auto gentle = [&] {
+    Volume v = make(ScalarType::kUint16, [&](int i) { return 32768.0 - n / 2 + i; });
+    v.set_value(v.index(0, 0, 0), 0.0);
+    v.set_value(v.index(n - 1, n - 1, n - 1), 65535.0);
+    return v;
+  };
+  const ValueWindow window40{32748.0, 32788.0};
+  add("window 40", gentle(), window40, window_tf, Mode::kDvr);
+  {
+    const double lo = window40.lo / 65535.0, hi = window40.hi / 65535.0;
+    const TransferFunction narrow({{0.0, {0.2, 0.4, 1.0, 0.0}},
+                                   {lo, {0.2, 0.4, 1.0, 0.0}},
+                                   {0.5 * (lo + hi), {0.3, 1.0, 0.3, 0.03}},
+                                   {hi, {1.0, 0.3, 0.2, 0.05}},
+                                   {1.0, {1.0, 0.3, 0.2, 0.05}}});
+    add("tf 40 of 65535", gentle(), {0.0, 65535.0}, narrow, Mode::kDvr);
+  }
+  add("ct12 float32", make(ScalarType::kFloat32, [](int i) { return -1024.0 + 65.0 * i; }), {-160.0, 240.0}, window_tf,
+      Mode::kDvr);
+  add("ct12 uint16+1024", make(ScalarType::kUint16, [](int i) { return 65.0 * i; }), {864.0, 1264.0}, window_tf,
+      Mode::kDvr);
+  add("window 40 iso", gentle(), window40, window_tf, Mode::kIso);
+  add("window 40 mip", gentle(), window40, window_tf, Mode::kMip);
+
+  std::vector<Row> rows;
+  {
+    Row r = report("-", "ct12", "signed_int16_scalar_type", 0.0);
+    r.note = "core/volume.h ScalarType is uint8, uint16, float32: stored as float32 and as uint16 + 1024";
+    rows.push_back(std::move(r));
+  }
+  std::optional<Image> ct_float_reference;
+  for (const Spec& spec : specs) {
+    const auto reference = render_or_refuse(rows, spec.scene, "raycast", {{"step", 0.05}}, spec.name + " reference", context);
+    if (!reference) continue;
+    if (spec.name == "ct12 float32") ct_float_reference = reference;
+    if (spec.name == "ct12 uint16+1024" && ct_float_reference)
+      rows.push_back(at_most("raycast", "ct12 uint16+1024 reference", "max_lsb_vs_float32",
+                             difference(*reference, *ct_float_reference).max_lsb, 1.0));
+    const std::vector<char> edge = silhouette(covered(*reference, 0.5f / 255.0f), image, image);
+    for (const std::string& method : volume_methods()) {
+      const auto out = render_or_refuse(rows, spec.scene, method, nlohmann::json::object(), spec.name, context);
+      if (!out) continue;
+      const MaskedError e = masked_error(*out, *reference, edge);
+      rows.push_back(at_most(method, spec.name, "nan_pixels", static_cast<double>(e.non_finite), 0.0));
+      rows.push_back(at_most(method, spec.name, "max_lsb_off_silhouette", e.max_lsb, 2.0));
+      rows.push_back(report(method, spec.name, "rmse_lsb", e.rmse_lsb));
+      std::optional<nlohmann::json> eight_bit;
+      if (method == "gl-iso") eight_bit = nlohmann::json{{"bits", 8}};
+      if (method == "slice2d" || method == "slice3d") eight_bit = nlohmann::json{{"precision", "rgba8"}};
+      if (!eight_bit) continue;
+      const std::string setting = spec.name + (method == "gl-iso" ? " bits 8" : " rgba8");
+      if (const auto plain = render_or_refuse(rows, spec.scene, method, *eight_bit, setting, context))
+        rows.push_back(report(method, setting, "max_lsb_off_silhouette", masked_error(*plain, *reference, edge).max_lsb));
+    }
+  }
+  return rows;
+}
+
 }  // namespace
 
 void register_cases_10_11_18() {
   register_case(10, "24-bit depth unprojection", depth_unprojection);
   register_case(11, "perspective sweep planes", perspective_sweep);
+  register_case(18, "16-bit and float ranges quantised", quantised_ranges);
 }
 
 }  // namespace hvr::app::stress

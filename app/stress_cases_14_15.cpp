@@ -108,6 +108,14 @@ Measured measure(const Image& actual, const Image& reference) {
   return m;
 }
 
+// The settings each mesh method runs at: its defaults, and for tet-slice also half the default
+// step (the gate is the same; the pair shows how much of an error is the step's).
+std::vector<std::pair<std::string, nlohmann::json>> method_settings(const std::string& method) {
+  std::vector<std::pair<std::string, nlohmann::json>> out = {{"", nlohmann::json::object()}};
+  if (method == "tet-slice") out.emplace_back("step 0.25", nlohmann::json{{"step", 0.25}});
+  return out;
+}
+
 // A row whose value must equal `expected` exactly (counts).
 Row exactly(std::string method, std::string setting, std::string measure_name, double value, double expected) {
   Row r = at_most(std::move(method), std::move(setting), std::move(measure_name), value, expected);
@@ -185,14 +193,14 @@ struct Injected {
 //    (6V / l^3 = 6e-12), conforming with the cell below; p takes the field's value;
 //  - on some other boundary faces a cap (a, b, c, a'), a' a new point at exactly a's position
 //    (exactly zero volume, a duplicated vertex), and a cell (a, a, b, c) with a repeated index;
-//  - near the centre, duplicated points: a copy of a point with its value, and every other cell
-//    around the point moved to the copy. Geometrically the mesh is unchanged, topologically it
+//  - duplicated points (near the centre and under the visible iso-surface): a copy of a point
+//    with its value, and every other cell around the point moved to the copy. Geometrically the mesh is unchanged, topologically it
 //    now has inner boundary faces (clean() does not merge points).
 Injected inject(TetMesh& mesh, const std::function<double(glm::dvec3)>& value) {
   Injected what;
   const TetTopology topo = build_topology(mesh, "stress 14");
   std::size_t boundary = 0;
-  const std::size_t cells = mesh.tets.size();
+  const std::size_t cells = mesh.tets.size(), cells_points = mesh.points.size();
   for (std::size_t c = 0; c < cells; ++c)
     for (int i = 0; i < 4; ++i) {
       if (topo.neighbour[c][i] >= 0) continue;
@@ -218,23 +226,27 @@ Injected inject(TetMesh& mesh, const std::function<double(glm::dvec3)>& value) {
         what.degenerate += 2;
       }
     }
-  // The five points nearest the centre (ties by index).
-  std::vector<std::uint32_t> order(mesh.points.size());
-  for (std::uint32_t i = 0; i < order.size(); ++i) order[i] = i;
-  std::partial_sort(order.begin(), order.begin() + 5, order.end(), [&](std::uint32_t x, std::uint32_t y) {
-    const double dx = glm::dot(mesh.points[x], mesh.points[x]), dy = glm::dot(mesh.points[y], mesh.points[y]);
-    return dx < dy || (dx == dy && x < y);
-  });
-  for (int k = 0; k < 5; ++k) {
-    const std::uint32_t original = order[static_cast<std::size_t>(k)];
-    const auto copy = static_cast<std::uint32_t>(mesh.points.size());
-    mesh.points.push_back(mesh.points[original]);
-    mesh.values.push_back(mesh.values[original]);
-    std::size_t seen = 0;
-    for (std::size_t c = 0; c < cells; ++c)
-      for (auto& v : mesh.tets[c])
-        if (v == original && (seen++ % 2 == 1)) v = copy;
-    ++what.duplicated;
+  // Three points nearest the centre and three nearest q, a point of the sphere iso-surface that
+  // both views see (ties by index), so that both the DVR chords and the iso-surface meet them.
+  const glm::dvec3 q = 0.6 * glm::normalize(glm::dvec3(0.15, 0.15, 1.0));
+  for (const glm::dvec3& target : {glm::dvec3(0.0), q}) {
+    std::vector<std::uint32_t> order(cells_points);
+    for (std::uint32_t i = 0; i < order.size(); ++i) order[i] = i;
+    std::partial_sort(order.begin(), order.begin() + 3, order.end(), [&](std::uint32_t x, std::uint32_t y) {
+      const double dx = glm::length(mesh.points[x] - target), dy = glm::length(mesh.points[y] - target);
+      return dx < dy || (dx == dy && x < y);
+    });
+    for (int k = 0; k < 3; ++k) {
+      const std::uint32_t original = order[static_cast<std::size_t>(k)];
+      const auto copy = static_cast<std::uint32_t>(mesh.points.size());
+      mesh.points.push_back(mesh.points[original]);
+      mesh.values.push_back(mesh.values[original]);
+      std::size_t seen = 0;
+      for (std::size_t c = 0; c < cells; ++c)
+        for (auto& v : mesh.tets[c])
+          if (v == original && (seen++ % 2 == 1)) v = copy;
+      ++what.duplicated;
+    }
   }
   return what;
 }
@@ -323,33 +335,52 @@ std::vector<Row> case14_slivers(const Context& context) {
       rows.push_back(refused);
     }
 
-    Scene scene = mesh_scene(mesh, rep, "stress 14 " + variant.name, variant.window, image);
-    if (variant.iso) make_sphere_iso(scene);
-    // An oblique view and an exact axis view: the latter puts rays on the lattice's planes, where
-    // the jittered slivers stand edge-on.
-    const std::vector<std::pair<double, double>> views = {{30.0, 20.0}, {0.0, 0.0}};
-    for (const auto& [azimuth, elevation] : views) {
-      scene.camera.azimuth_deg = azimuth;
-      scene.camera.elevation_deg = elevation;
-      const std::string setting =
-          variant.name + " view " + c19::key_number(azimuth) + "/" + c19::key_number(elevation);
-      std::string why;
-      const std::optional<Image> reference = try_render(scene, "tet-raycast", nlohmann::json::object(), context, why);
-      if (!reference) {
-        Row r = at_most("tet-raycast", setting, "reference_refused", 1.0, 0.0);
-        r.note = why;
-        rows.push_back(r);
-        continue;
-      }
-      rows.push_back(at_most("tet-raycast", setting, "nan_pixels", static_cast<double>(non_finite_pixels(*reference)), 0.0));
-      for (const std::string& method : mesh_methods()) {
-        const std::optional<Image> out =
-            c19::render_or_refuse(rows, scene, method, nlohmann::json::object(), setting, context);
-        if (!out) continue;
-        const Measured m = measure(*out, *reference);
-        rows.push_back(at_most(method, setting, "nan_pixels", static_cast<double>(m.error.non_finite), 0.0));
-        rows.push_back(at_most(method, setting, "crack_pixels", static_cast<double>(m.cracks), 0.0));
-        c19::add_tight_rows(rows, method, setting, m.error);
+    // The same scene on the Delaunay mesh without the injections: report rows only, so that an
+    // error can be told apart from the method's ordinary error on this mesh.
+    TetMesh plain = base;
+    for (std::size_t i = 0; i < plain.points.size(); ++i) plain.values[i] = variant.value(plain.points[i]);
+    for (const bool injected_mesh : {true, false}) {
+      Scene scene = mesh_scene(injected_mesh ? mesh : plain, injected_mesh ? rep : base_report,
+                               "stress 14 " + variant.name, variant.window, image);
+      if (variant.iso) make_sphere_iso(scene);
+      // An oblique view and an exact axis view: the latter puts rays on the lattice's planes,
+      // where the jittered slivers stand edge-on.
+      const std::vector<std::pair<double, double>> views = {{30.0, 20.0}, {0.0, 0.0}};
+      for (const auto& [azimuth, elevation] : views) {
+        scene.camera.azimuth_deg = azimuth;
+        scene.camera.elevation_deg = elevation;
+        const std::string setting = variant.name + " view " + c19::key_number(azimuth) + "/" +
+                                    c19::key_number(elevation) + (injected_mesh ? "" : " control");
+        std::string why;
+        const std::optional<Image> reference = try_render(scene, "tet-raycast", nlohmann::json::object(), context, why);
+        if (!reference) {
+          Row r = at_most("tet-raycast", setting, "reference_refused", 1.0, 0.0);
+          r.note = why;
+          rows.push_back(r);
+          continue;
+        }
+        if (injected_mesh)
+          rows.push_back(at_most("tet-raycast", setting, "nan_pixels", static_cast<double>(non_finite_pixels(*reference)), 0.0));
+        for (const std::string& method : mesh_methods())
+          for (const auto& [label, options] : method_settings(method)) {
+            const std::string where = setting + (label.empty() ? "" : " " + label);
+            std::vector<Row> refused;
+            const std::optional<Image> out = c19::render_or_refuse(refused, scene, method, options, where, context);
+            if (!out) {
+              if (injected_mesh) rows.insert(rows.end(), refused.begin(), refused.end());
+              continue;
+            }
+            const Measured m = measure(*out, *reference);
+            if (injected_mesh) {
+              rows.push_back(at_most(method, where, "nan_pixels", static_cast<double>(m.error.non_finite), 0.0));
+              rows.push_back(at_most(method, where, "crack_pixels", static_cast<double>(m.cracks), 0.0));
+              c19::add_tight_rows(rows, method, where, m.error);
+            } else {
+              rows.push_back(report(method, where, "crack_pixels", static_cast<double>(m.cracks)));
+              rows.push_back(report(method, where, "rmse_lsb", m.error.rmse_lsb));
+              rows.push_back(report(method, where, "max_lsb_off_silhouette", m.error.max_lsb));
+            }
+          }
       }
     }
   }

@@ -48,7 +48,7 @@ SphericalSlicer::~SphericalSlicer() { context_.make_current(); }
 
 void SphericalSlicer::prepare(const Scene& scene) {
   context_.make_current();
-  const std::string what = " on a spherical domain is not implemented (slice3d renders dvr and mip there)";
+  const std::string what = " is not drawn on a spherical domain (slice3d renders dvr and mip there)";
   if (scene.mode != Mode::kDvr && scene.mode != Mode::kMip)
     throw InputError(scene.file + ": mode: " + std::string(to_string(scene.mode)) + what);
   if (scene.shading.enabled) throw InputError(scene.file + ": shading: shading" + what);

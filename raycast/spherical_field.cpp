@@ -70,7 +70,7 @@ SphericalRaycaster::SphericalRaycaster(const Scene& scene, bool analytic, double
                                        int threads)
     : scene_(scene), threads_(threads), outer_radius_(scene.spherical->radius.y) {
   const std::string method = analytic ? "raycast-analytic" : "raycast";
-  const std::string what = " on a spherical domain is not implemented (" + method + " renders dvr and mip there)";
+  const std::string what = " is not drawn on a spherical domain (" + method + " renders dvr and mip there)";
   if (scene.mode != Mode::kDvr && scene.mode != Mode::kMip)
     throw InputError(scene.file + ": mode: " + std::string(to_string(scene.mode)) + what);
   if (scene.shading.enabled) throw InputError(scene.file + ": shading: shading" + what);

@@ -368,15 +368,15 @@ TEST(SphericalScene, MethodsRefuseWhatTheyDoNotDraw) {
   }
   Scene iso = atmosphere(4, 16, 0, 0, {}, "iso");
   EXPECT_EQ(input_error([&] { test::render(iso, "raycast"); }),
-            "<test>: mode: iso on a spherical domain is not implemented (raycast renders dvr and mip there)");
+            "<test>: mode: iso is not drawn on a spherical domain (raycast renders dvr and mip there)");
   Scene shaded = atmosphere(4, 16, 0, 0);
   shaded.shading.enabled = true;
   EXPECT_EQ(input_error([&] { test::render(shaded, "raycast-analytic"); }),
-            "<test>: shading: shading on a spherical domain is not implemented (raycast-analytic renders dvr and mip "
+            "<test>: shading: shading is not drawn on a spherical domain (raycast-analytic renders dvr and mip "
             "there)");
   if (gl) {
     EXPECT_EQ(input_error([&] { test::render_gl(shaded, nlohmann::json::object()); }),
-              "<test>: shading: shading on a spherical domain is not implemented (slice3d renders dvr and mip there)");
+              "<test>: shading: shading is not drawn on a spherical domain (slice3d renders dvr and mip there)");
     EXPECT_NE(input_error([&] { test::render_gl(s, {{"classification", "pre"}}); }).find("method.classification"),
               std::string::npos);
     EXPECT_NE(input_error([&] { test::render_gl(s, {{"max_texture_size", 4}}); }).find("3D texture limit of 4"),
