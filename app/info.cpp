@@ -53,6 +53,8 @@ void add_info_command(CLI::App& app) {
       for (const auto& m : registered_methods()) std::cout << " " << m;
       std::cout << "\nphantoms:";
       for (const auto& p : phantoms::phantom_names()) std::cout << " " << p;
+      std::cout << "\nspherical phantoms:";
+      for (const auto& p : phantoms::spherical_phantom_names()) std::cout << " " << p;
       std::cout << "\nmesh phantoms:";
       for (const auto& p : phantoms::tet_phantom_names()) std::cout << " " << p;
       std::cout << "\n";

@@ -1,6 +1,7 @@
 // Hard cases 10, 11 and 18 of shared/HARD-CASES.md: depth unprojection, perspective sweep planes, quantised ranges.
 // The measured tables are in docs/stress.md (section "Cases 10, 11 and 18").
 #include <algorithm>
+#include <cstdlib>
 #include <cmath>
 #include <functional>
 #include <limits>
@@ -9,6 +10,7 @@
 #include "app/stress.h"
 #include "app/stress_cases_1_9.h"
 #include "core/errors.h"
+#include "core/io/volume_io.h"
 #include "gl/errors.h"
 
 namespace hvr::app::stress {
@@ -153,6 +155,9 @@ std::vector<Row> depth_unprojection(const Context& context) {
         rows.push_back(at_most("hybrid", setting, "darker_pixels_over_1lsb", static_cast<double>(d.darker), 0.0));
       }
       rows.push_back(report("hybrid", setting, "speedup", full->median_ms / leap->median_ms));
+      // Work, deterministic unlike the time: what the depth margins leave of the leap.
+      rows.push_back(report("hybrid", setting, "samples_vs_non_leaping",
+                            static_cast<double>(leap->stats.samples) / static_cast<double>(full->stats.samples)));
     }
   }
   return rows;
@@ -320,14 +325,51 @@ std::vector<Row> quantised_ranges(const Context& context) {
     if (spec.name == "ct12 uint16+1024" && ct_float_reference)
       rows.push_back(at_most("raycast", "ct12 uint16+1024 reference", "max_lsb_vs_float32",
                              difference(*reference, *ct_float_reference).max_lsb, 1.0));
-    const std::vector<char> edge = silhouette(covered(*reference, 0.5f / 255.0f), image, image);
+    const std::vector<char> coverage = covered(*reference, 0.5f / 255.0f);
+    const std::vector<char> edge = silhouette(coverage, image, image);
+    rows.push_back(report("raycast", spec.name + " reference", "silhouette_pixels_%",
+                          100.0 * static_cast<double>(c19::count(edge)) / static_cast<double>(edge.size())));
+    // A float32 copy of a uint16 volume: each method's image of it tells the data path's
+    // quantisation apart from the method's sampling error (report rows).
+    std::optional<Scene> float_copy;
+    if (spec.scene.volume->type() == ScalarType::kUint16 && spec.scene.mode == Mode::kDvr) {
+      const Volume& v = *spec.scene.volume;
+      Volume f(v.dims(), ScalarType::kFloat32, v.spacing(), v.origin());
+      for (std::size_t i = 0; i < v.voxel_count(); ++i) f.set_value(i, v.value(i));
+      float_copy = spec.scene;
+      float_copy->volume = std::make_shared<Volume>(std::move(f));
+    }
     for (const std::string& method : volume_methods()) {
       const auto out = render_or_refuse(rows, spec.scene, method, nlohmann::json::object(), spec.name, context);
       if (!out) continue;
+      if (std::getenv("HVR_STRESS18_DUMP"))
+        io::write_image(*out, std::string(std::getenv("HVR_STRESS18_DUMP")) + "/" + spec.name + " " + method + ".png");
       const MaskedError e = masked_error(*out, *reference, edge);
       rows.push_back(at_most(method, spec.name, "nan_pixels", static_cast<double>(e.non_finite), 0.0));
       rows.push_back(at_most(method, spec.name, "max_lsb_off_silhouette", e.max_lsb, 2.0));
       rows.push_back(report(method, spec.name, "rmse_lsb", e.rmse_lsb));
+      if (spec.scene.mode == Mode::kIso) {
+        const std::vector<char> mine = covered(*out, 0.5f / 255.0f);
+        std::size_t mismatch = 0;
+        for (std::size_t i = 0; i < mine.size(); ++i) mismatch += mine[i] != coverage[i];
+        rows.push_back(report(method, spec.name, "coverage_mismatch_%",
+                              100.0 * static_cast<double>(mismatch) / static_cast<double>(mine.size())));
+      }
+      if (float_copy)
+        if (const auto own = render_or_refuse(rows, *float_copy, method, nlohmann::json::object(), spec.name + " float32 copy",
+                                              context))
+          rows.push_back(report(method, spec.name, "max_lsb_vs_own_float32_render", difference(*out, *own).max_lsb));
+      // The same at a fine step, with float accumulation where the method offers it (a finer step
+      // with half-float accumulation adds case 3's error): what is left is neither the step's error
+      // nor the accumulation's.
+      if (spec.scene.mode == Mode::kDvr && method != "raycast")
+        if (std::optional<nlohmann::json> fine_options = c19::step_options(method, 0.1)) {
+          const bool float_accumulation = method_help(method).find("rgba32f") != std::string::npos;
+          if (float_accumulation) (*fine_options)["precision"] = "rgba32f";
+          const std::string setting = spec.name + (float_accumulation ? " step 0.1 rgba32f" : " step 0.1");
+          if (const auto fine = render_or_refuse(rows, spec.scene, method, *fine_options, setting, context))
+            rows.push_back(report(method, setting, "max_lsb_off_silhouette", masked_error(*fine, *reference, edge).max_lsb));
+        }
       std::optional<nlohmann::json> eight_bit;
       if (method == "gl-iso") eight_bit = nlohmann::json{{"bits", 8}};
       if (method == "slice2d" || method == "slice3d") eight_bit = nlohmann::json{{"precision", "rgba8"}};

@@ -78,12 +78,12 @@ Scene mesh_scene(const TetMesh& mesh, const TetMeshReport& report, const std::st
 }
 
 // The iso scene of both cases: the level |p| = 0.6 of the distance from the centre (window
-// [0, 1.2], so normalised iso 0.5), Phong-shaded, so that both coverage and the shading
-// interpolation are measured.
-void make_sphere_iso(Scene& scene) {
+// [0, 1.2], so normalised iso 0.5), Phong-shaded (the shading interpolation is measured) or
+// unlit (coverage only).
+void make_sphere_iso(Scene& scene, bool shaded) {
   scene.mode = Mode::kIso;
   scene.iso_value = 0.5f;
-  scene.shading.enabled = true;
+  scene.shading.enabled = shaded;
 }
 
 // What one method's image against the reference gives (HARD-CASES §2.1: max over pixels off the
@@ -260,15 +260,18 @@ std::vector<Row> case14_slivers(const Context& context) {
 
   // Two meshes on the same points: ML values for DVR, the distance from the centre for the sphere
   // iso-surface.
+  // The iso-surface twice: unlit (coverage and depth only: the colour is iso.color) and shaded.
   struct Variant {
     std::string name;
     std::function<double(glm::dvec3)> value;
     ValueWindow window;
-    bool iso;
+    bool iso, shaded;
   };
+  const auto sphere = [](glm::dvec3 p) { return glm::length(p); };
   const std::vector<Variant> variants = {
-      {"dvr ml", [&](glm::dvec3 p) { return ml_field->value(p); }, ValueWindow{0.0, 1.0}, false},
-      {"iso sphere", [](glm::dvec3 p) { return glm::length(p); }, ValueWindow{0.0, 1.2}, true}};
+      {"dvr ml", [&](glm::dvec3 p) { return ml_field->value(p); }, ValueWindow{0.0, 1.0}, false, false},
+      {"iso sphere unlit", sphere, ValueWindow{0.0, 1.2}, true, false},
+      {"iso sphere", sphere, ValueWindow{0.0, 1.2}, true, true}};
 
   TetMesh base = jittered_delaunay(n, 14);
   base.values.assign(base.points.size(), 0.0);
@@ -342,7 +345,7 @@ std::vector<Row> case14_slivers(const Context& context) {
     for (const bool injected_mesh : {true, false}) {
       Scene scene = mesh_scene(injected_mesh ? mesh : plain, injected_mesh ? rep : base_report,
                                "stress 14 " + variant.name, variant.window, image);
-      if (variant.iso) make_sphere_iso(scene);
+      if (variant.iso) make_sphere_iso(scene, variant.shaded);
       // An oblique view and an exact axis view: the latter puts rays on the lattice's planes,
       // where the jittered slivers stand edge-on.
       const std::vector<std::pair<double, double>> views = {{30.0, 20.0}, {0.0, 0.0}};
@@ -368,7 +371,7 @@ std::vector<Row> case14_slivers(const Context& context) {
             const std::optional<Image> out = c19::render_or_refuse(refused, scene, method, options, where, context);
             if (!out) {
               if (injected_mesh) rows.insert(rows.end(), refused.begin(), refused.end());
-              continue;
+              break;  // a method that refuses the scene refuses it at every setting
             }
             const Measured m = measure(*out, *reference);
             if (injected_mesh) {
@@ -420,6 +423,40 @@ TetMesh c_shaped(int n, const std::string& field) {
   return c;
 }
 
+// Pixels whose ray meets c_shaped()'s solid in more than one stretch (it leaves the mesh through
+// the notch or the cavity and enters again), grown by a pixel so that rays grazing a removed box
+// count too. Computed from the boxes, in double: `unit` is u cubes in world units.
+std::vector<char> gap_rays(const Scene& scene, double unit) {
+  const View view = scene.view();
+  const glm::dvec3 lo(-1.0), hi(1.0);
+  // The notch reaches past the domain on the open side and in z, so that it cuts whole chords.
+  const std::array<std::pair<glm::dvec3, glm::dvec3>, 2> holes = {
+      std::pair{glm::dvec3(-1.0 + 3 * unit, -1.0 + 3 * unit, -1.5), glm::dvec3(1.5, -1.0 + 5 * unit, 1.5)},
+      std::pair{glm::dvec3(-1.0 + unit, -1.0 + 6 * unit, -1.0 + 2 * unit),
+                glm::dvec3(-1.0 + 6 * unit, -1.0 + 7 * unit, -1.0 + 6 * unit)}};
+  std::vector<char> gap(static_cast<std::size_t>(view.width) * static_cast<std::size_t>(view.height), 0);
+  for (int y = 0; y < view.height; ++y)
+    for (int x = 0; x < view.width; ++x) {
+      const Ray ray = view.pixel_ray(x + 0.5, y + 0.5);
+      const auto chord = c19::clip_box(ray, lo, hi);
+      if (!chord) continue;
+      std::vector<std::pair<double, double>> cut;
+      for (const auto& [a, b] : holes)
+        if (const auto h = c19::clip_box(ray, a, b)) cut.push_back(*h);
+      std::sort(cut.begin(), cut.end());
+      int pieces = 0;
+      double at = chord->first;
+      for (const auto& [t0, t1] : cut) {
+        if (t1 <= at || t0 >= chord->second) continue;
+        if (t0 > at + 1e-9) ++pieces;
+        at = std::max(at, t1);
+      }
+      if (chord->second > at + 1e-9) ++pieces;
+      gap[static_cast<std::size_t>(y) * static_cast<std::size_t>(view.width) + static_cast<std::size_t>(x)] = pieces > 1;
+    }
+  return c19::dilate(gap, view.width, view.height, 1);
+}
+
 std::vector<Row> case15_non_convex(const Context& context) {
   std::vector<Row> rows;
   const int n = context.quick ? 9 : 17;
@@ -436,70 +473,96 @@ std::vector<Row> case15_non_convex(const Context& context) {
   struct Variant {
     std::string name;
     std::string field;
-    bool iso;
+    bool iso, shaded;
   };
-  // DVR of the ML field through the demo transfer function; the shaded sphere iso-surface
-  // (|p| = 0.6 crosses both the notch and the cavity).
-  const std::vector<Variant> variants = {{"dvr ml", "marschner-lobb", false}, {"iso sphere", "sphere", true}};
+  // DVR of the ML field through the demo transfer function; the sphere iso-surface (|p| = 0.6
+  // crosses both the notch and the cavity), unlit (coverage) and shaded.
+  const std::vector<Variant> variants = {{"dvr ml", "marschner-lobb", false, false},
+                                         {"iso sphere unlit", "sphere", true, false},
+                                         {"iso sphere", "sphere", true, true}};
+  struct Run {
+    std::string method, setting;
+    nlohmann::json options;
+    bool is_default = true;
+    // Worst over the views.
+    double rmse = 0.0, max = 0.0, max_no_gap = 0.0;
+    std::size_t nan = 0, failing = 0, cracks = 0;
+    int worst_view = -1;
+    bool refused = false;
+    std::string why;
+  };
   for (const Variant& variant : variants) {
     TetMesh mesh = c_shaped(n, variant.field);
     TetMeshReport rep;
     Scene scene = mesh_scene(mesh, rep, "stress 15 " + variant.name,
                              variant.iso ? ValueWindow{0.0, 1.2} : ValueWindow{0.0, 1.0}, image);
-    if (variant.iso) make_sphere_iso(scene);
-    struct Worst {
-      double rmse = 0.0, max = 0.0;
-      std::size_t nan = 0, failing = 0, cracks = 0;
-      int worst_view = -1;
-      bool refused = false;
-      std::string why;
-    };
-    std::vector<std::string> methods = mesh_methods();
-    std::vector<Worst> worst(methods.size());
+    if (variant.iso) make_sphere_iso(scene, variant.shaded);
+    std::vector<Run> runs;
+    for (const std::string& method : mesh_methods())
+      for (const auto& [label, options] : method_settings(method)) {
+        Run r;
+        r.method = method;
+        r.setting = variant.name + (label.empty() ? "" : " " + label);
+        r.options = options;
+        r.is_default = label.empty();
+        runs.push_back(std::move(r));
+      }
+    std::size_t gap_count = 0, pixel_count = 0;
     for (std::size_t v = 0; v < views.size(); ++v) {
       scene.camera.azimuth_deg = views[v].first;
       scene.camera.elevation_deg = views[v].second;
       std::string why;
       const std::optional<Image> reference = try_render(scene, "tet-raycast", nlohmann::json::object(), context, why);
       if (!reference) throw RuntimeError("stress 15: the reference tet-raycast refused its scene: " + why);
-      for (std::size_t m = 0; m < methods.size(); ++m) {
-        if (worst[m].refused) continue;
-        const std::optional<Image> out = try_render(scene, methods[m], nlohmann::json::object(), context, why);
+      const std::vector<char> edge =
+          silhouette(covered(*reference, 0.5f / 255.0f), reference->width(), reference->height());
+      std::vector<char> gap_or_edge = gap_rays(scene, 0.25);
+      gap_count += c19::count(gap_or_edge);
+      pixel_count += gap_or_edge.size();
+      for (std::size_t i = 0; i < edge.size(); ++i) gap_or_edge[i] = gap_or_edge[i] || edge[i];
+      for (Run& run : runs) {
+        if (run.refused) continue;
+        const std::optional<Image> out = try_render(scene, run.method, run.options, context, why);
         if (!out) {
-          worst[m].refused = true;
-          worst[m].why = why;
+          run.refused = true;
+          run.why = why;
           continue;
         }
         const Measured e = measure(*out, *reference);
-        worst[m].nan += e.error.non_finite;
-        worst[m].cracks += e.cracks;
+        run.nan += e.error.non_finite;
+        run.cracks += e.cracks;
         const bool fails = e.error.non_finite > 0 || e.error.rmse_lsb > 1.0 || e.error.max_lsb > 3.0;
-        worst[m].failing += fails ? 1 : 0;
+        run.failing += fails ? 1 : 0;
         const double score = std::max(e.error.rmse_lsb, e.error.max_lsb / 3.0);
-        const double worst_score = std::max(worst[m].rmse, worst[m].max / 3.0);
-        if (worst[m].worst_view < 0 || score > worst_score) worst[m].worst_view = static_cast<int>(v);
-        worst[m].rmse = std::max(worst[m].rmse, e.error.rmse_lsb);
-        worst[m].max = std::max(worst[m].max, e.error.max_lsb);
+        const double worst_score = std::max(run.rmse, run.max / 3.0);
+        if (run.worst_view < 0 || score > worst_score) run.worst_view = static_cast<int>(v);
+        run.rmse = std::max(run.rmse, e.error.rmse_lsb);
+        run.max = std::max(run.max, e.error.max_lsb);
+        run.max_no_gap = std::max(run.max_no_gap, masked_error(*out, *reference, gap_or_edge).max_lsb);
       }
     }
     // Worst over the views rather than rows per view: the quick run has fewer views, and per-view
     // keys would exist in one mode only; the count of failing views keeps how widespread a failure
     // is, and the worst view's index (a value, not a key) says which to look at.
-    for (std::size_t m = 0; m < methods.size(); ++m) {
-      const Worst& w = worst[m];
+    for (const Run& w : runs) {
       if (w.refused) {
-        Row r = report(methods[m], variant.name, "refused", 1.0);
+        if (!w.is_default) continue;  // the default's refusal says it
+        Row r = report(w.method, w.setting, "refused", 1.0);
         r.note = w.why;
         rows.push_back(r);
         continue;
       }
-      rows.push_back(at_most(methods[m], variant.name, "nan_pixels_all_views", static_cast<double>(w.nan), 0.0));
-      rows.push_back(at_most(methods[m], variant.name, "worst_rmse_lsb", w.rmse, 1.0));
-      rows.push_back(at_most(methods[m], variant.name, "worst_max_lsb_off_silhouette", w.max, 3.0));
-      rows.push_back(at_most(methods[m], variant.name, "views_failing_tight", static_cast<double>(w.failing), 0.0));
-      rows.push_back(report(methods[m], variant.name, "crack_pixels_all_views", static_cast<double>(w.cracks)));
-      rows.push_back(report(methods[m], variant.name, "worst_view", static_cast<double>(w.worst_view)));
+      rows.push_back(at_most(w.method, w.setting, "nan_pixels_all_views", static_cast<double>(w.nan), 0.0));
+      rows.push_back(at_most(w.method, w.setting, "worst_rmse_lsb", w.rmse, 1.0));
+      rows.push_back(at_most(w.method, w.setting, "worst_max_lsb_off_silhouette", w.max, 3.0));
+      rows.push_back(at_most(w.method, w.setting, "views_failing_tight", static_cast<double>(w.failing), 0.0));
+      rows.push_back(report(w.method, w.setting, "crack_pixels_all_views", static_cast<double>(w.cracks)));
+      rows.push_back(report(w.method, w.setting, "worst_view", static_cast<double>(w.worst_view)));
+      // Where the error lives: the same maximum on the rays that meet the mesh in one stretch.
+      rows.push_back(report(w.method, w.setting, "worst_max_lsb_rays_without_gap", w.max_no_gap));
     }
+    rows.push_back(report("-", variant.name, "gap_rays_%", 100.0 * static_cast<double>(gap_count) /
+                                                              static_cast<double>(pixel_count)));
   }
   return rows;
 }

@@ -2,6 +2,7 @@
 #include "gl/framebuffer.h"
 
 #include <algorithm>
+#include <string>
 #include <vector>
 
 #include "core/errors.h"
@@ -23,6 +24,18 @@ std::string_view to_string(Precision p) {
     case Precision::kRgba32f: return "rgba32f";
   }
   return "?";
+}
+
+void attach_color_and_depth_stencil(const Framebuffer& f, const Texture& color, const Texture& depth_stencil,
+                                    std::string_view who) {
+  glBindFramebuffer(GL_FRAMEBUFFER, f.id());
+  glFramebufferTexture2D(GL_FRAMEBUFFER, GL_COLOR_ATTACHMENT0, GL_TEXTURE_2D, color.id(), 0);
+  glFramebufferTexture2D(GL_FRAMEBUFFER, GL_DEPTH_STENCIL_ATTACHMENT, GL_TEXTURE_2D, depth_stencil.id(), 0);
+  const GLenum buffers[] = {GL_COLOR_ATTACHMENT0};
+  glDrawBuffers(1, buffers);
+  const GLenum status = glCheckFramebufferStatus(GL_FRAMEBUFFER);
+  if (status != GL_FRAMEBUFFER_COMPLETE)
+    throw GlError(std::string(who) + ": framebuffer is incomplete (status 0x" + std::to_string(status) + ")");
 }
 
 OffscreenTarget::OffscreenTarget(int width, int height, Precision precision, DepthFormat depth)

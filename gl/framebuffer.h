@@ -39,6 +39,11 @@ class OffscreenTarget {
   Renderbuffer depth_stencil_;
 };
 
+// Attaches a 2D colour texture and a 2D depth/stencil texture to `f` (left bound as GL_FRAMEBUFFER),
+// draws into the colour one, and throws GlError naming `who` when the framebuffer is incomplete.
+void attach_color_and_depth_stencil(const Framebuffer& f, const Texture& color, const Texture& depth_stencil,
+                                    std::string_view who);
+
 // The target a renderer draws into, kept across frames and made anew only when the size or the
 // precision changes.
 class TargetCache {

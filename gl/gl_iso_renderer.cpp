@@ -26,6 +26,7 @@
 #include "core/json_reader.h"
 #include "gl/compositing.h"
 #include "gl/errors.h"
+#include "gl/framebuffer.h"
 #include "gl/state_scope.h"
 
 namespace hvr::gl {
@@ -59,14 +60,7 @@ void set_nearest_2d() {
 }
 
 void attach(const Framebuffer& f, const Texture& color, const Texture& depth_stencil) {
-  glBindFramebuffer(GL_FRAMEBUFFER, f.id());
-  glFramebufferTexture2D(GL_FRAMEBUFFER, GL_COLOR_ATTACHMENT0, GL_TEXTURE_2D, color.id(), 0);
-  glFramebufferTexture2D(GL_FRAMEBUFFER, GL_DEPTH_STENCIL_ATTACHMENT, GL_TEXTURE_2D, depth_stencil.id(), 0);
-  const GLenum buffers[] = {GL_COLOR_ATTACHMENT0};
-  glDrawBuffers(1, buffers);
-  const GLenum status = glCheckFramebufferStatus(GL_FRAMEBUFFER);
-  if (status != GL_FRAMEBUFFER_COMPLETE)
-    throw GlError("gl-iso: framebuffer is incomplete (status 0x" + std::to_string(status) + ")");
+  attach_color_and_depth_stencil(f, color, depth_stencil, "gl-iso");
 }
 
 void uniform3(GLuint p, const char* name, const glm::dvec3& v) {
@@ -348,25 +342,7 @@ void GlIsoRenderer::draw_clipped(GLuint exterior, GLuint interior, bool mark, co
       uniform3(p, "u_texture_from_world_offset", (-boxes.lo / volume.spacing() + 0.5) / n);
     }
     glBindTexture(GL_TEXTURE_3D, brick.texture.id());
-    // The slice plane dot(forward, x) = c, positive behind it. A run of slices that miss the
-    // geometry's bounding box is all outside it: one draw without the clip's bit, or none when
-    // only the inside is kept.
-    auto plane = [&](const SliceRange& r) { return glm::dvec4(view.forward, -r.offset); };
-    for (std::size_t i = 0; i < ranges.size();) {
-      const bool crosses = clip_->crosses(plane(ranges[i]));
-      std::size_t j = i + 1;
-      while (!crosses && j < ranges.size() && !clip_->crosses(plane(ranges[j]))) ++j;
-      const GLint first = ranges[i].first;
-      const GLsizei count = ranges[j - 1].first + ranges[j - 1].count - first;
-      if (crosses) {
-        const float* polygon = &slice_vertex_data_[3 * static_cast<std::size_t>(first)];
-        clip_->mark(plane(ranges[i]), clip_->window_bounds(polygon, static_cast<std::size_t>(count)));
-        draw(first, count, true);
-      } else if (!clip_->keep_inside()) {
-        draw(first, count, false);
-      }
-      i = j;
-    }
+    clip_->draw_slices(view.forward, ranges, slice_vertex_data_.data(), draw);
   }
 }
 

@@ -107,11 +107,7 @@ class GlIsoRenderer final : public Renderer {
   Buffer slice_vertices_, box_vertices_;
   // Per frame: each brick's range of slice vertices in slice_vertices_, and per slice (for
   // clipping) its plane offset and range; the vertices on the CPU (the clip's window bounds).
-  struct SliceRange {
-    double offset;
-    GLint first;
-    GLsizei count;
-  };
+  using SliceRange = StencilClip::Slice;
   std::vector<std::pair<GLint, GLsizei>> brick_ranges_;
   std::vector<std::vector<SliceRange>> slice_ranges_;
   std::vector<float> slice_vertex_data_;

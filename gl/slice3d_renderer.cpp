@@ -187,12 +187,7 @@ Image Slice3dRenderer::render(const View& view, FrameStats& stats) {
   // Clipping draws slice by slice, each after its stencil passes (004 §2.1); with a clip the
   // fragment count includes the stencil passes' fragments.
   if (clip_) clip_->begin_frame(glm::mat4(view.clip_from_view * view.view_from_world));
-  struct SliceRange {
-    double offset;
-    GLint first;
-    GLsizei count;
-  };
-  std::vector<SliceRange> ranges;
+  std::vector<StencilClip::Slice> ranges;
 
   std::size_t triangles = 0;
   Query fragments;  // fragments that reached blending, for FrameStats and the fill-rate comparison
@@ -228,27 +223,14 @@ Image Slice3dRenderer::render(const View& view, FrameStats& stats) {
     if (!clip_) {
       glDrawArrays(GL_TRIANGLES, 0, static_cast<GLsizei>(vertices.size() / 3));
     } else {
-      // The slice plane dot(forward, x) = c, positive behind it (away from the eye). A run of
-      // slices that miss the geometry's bounding box has empty cross-sections: no stencil, one draw
-      // (or none, keeping the inside).
-      auto plane = [&](const SliceRange& r) { return glm::dvec4(view.forward, -r.offset); };
-      for (std::size_t i = 0; i < ranges.size();) {
-        const bool crosses = clip_->crosses(plane(ranges[i]));
-        std::size_t j = i + 1;
-        while (!crosses && j < ranges.size() && !clip_->crosses(plane(ranges[j]))) ++j;
-        const GLint first = ranges[i].first;
-        const GLsizei count = ranges[j - 1].first + ranges[j - 1].count - first;
-        if (crosses) {
-          const float* polygon = &vertices[3 * static_cast<std::size_t>(first)];
-          clip_->mark(plane(ranges[i]), clip_->window_bounds(polygon, static_cast<std::size_t>(count)));
+      clip_->draw_slices(view.forward, ranges, vertices.data(), [&](GLint first, GLsizei count, bool clipped) {
+        if (clipped) {
           clip_->restrict_to_kept();
-          glDrawArrays(GL_TRIANGLES, first, count);
-        } else if (!clip_->keep_inside()) {
+        } else {
           clip_->end();
-          glDrawArrays(GL_TRIANGLES, first, count);
         }
-        i = j;
-      }
+        glDrawArrays(GL_TRIANGLES, first, count);
+      });
     }
     triangles += vertices.size() / 9;
   }

@@ -251,4 +251,25 @@ void StencilClip::end() const {
   glStencilMask(~0u);
 }
 
+void StencilClip::draw_slices(const glm::dvec3& forward, const std::vector<Slice>& slices, const float* vertices,
+                              const DrawSlices& draw) {
+  // The slice plane dot(forward, x) = c, positive behind it (away from the eye).
+  auto plane = [&](const Slice& r) { return glm::dvec4(forward, -r.offset); };
+  for (std::size_t i = 0; i < slices.size();) {
+    const bool cuts = crosses(plane(slices[i]));
+    std::size_t j = i + 1;
+    while (!cuts && j < slices.size() && !crosses(plane(slices[j]))) ++j;
+    const GLint first = slices[i].first;
+    const GLsizei count = slices[j - 1].first + slices[j - 1].count - first;
+    if (cuts) {
+      const float* polygon = vertices + 3 * static_cast<std::size_t>(first);
+      mark(plane(slices[i]), window_bounds(polygon, static_cast<std::size_t>(count)));
+      draw(first, count, true);
+    } else if (!keep_inside_) {
+      draw(first, count, false);
+    }
+    i = j;
+  }
+}
+
 }  // namespace hvr::gl

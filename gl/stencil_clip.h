@@ -14,6 +14,7 @@
 #pragma once
 
 #include <cstddef>
+#include <functional>
 #include <optional>
 #include <vector>
 
@@ -91,6 +92,22 @@ class StencilClip {
   // this frame, one pixel of margin, clamped to the viewport; the whole viewport when a point lies
   // at or behind the eye plane. For mark()'s region.
   glm::ivec4 window_bounds(const float* world_xyz, std::size_t points) const;
+
+  // One slice polygon's triangles, vertices [first, first + count) of the bound array buffer,
+  // lying in the plane dot(forward, x) = offset.
+  struct Slice {
+    double offset;
+    GLint first;
+    GLsizei count;
+  };
+  // Draws `slices` (front to back, consecutive in the buffer; `vertices` their xyz floats on the
+  // CPU) through the clip: a slice that crosses the geometry's bounding box gets mark() over its
+  // polygon's footprint, then draw(first, count, true), which must restrict itself to the kept
+  // pixels (restrict_to_kept or kept_test); a run of slices that miss the box is all outside, so
+  // it is one draw(first, count, false) when the outside is kept and none when the inside is.
+  using DrawSlices = std::function<void(GLint first, GLsizei count, bool clipped)>;
+  void draw_slices(const glm::dvec3& forward, const std::vector<Slice>& slices, const float* vertices,
+                   const DrawSlices& draw);
 
  private:
   GLuint bit_;

@@ -17,6 +17,7 @@
 #include "core/json_reader.h"
 #include "core/memory_budget.h"
 #include "gl/errors.h"
+#include "gl/framebuffer.h"
 #include "gl/state_scope.h"
 
 namespace hvr::gl {
@@ -57,14 +58,7 @@ void allocate_depth_stencil(const Texture& t, int w, int h) {
 }
 
 void attach(const Framebuffer& f, const Texture& color, const Texture& depth_stencil) {
-  glBindFramebuffer(GL_FRAMEBUFFER, f.id());
-  glFramebufferTexture2D(GL_FRAMEBUFFER, GL_COLOR_ATTACHMENT0, GL_TEXTURE_2D, color.id(), 0);
-  glFramebufferTexture2D(GL_FRAMEBUFFER, GL_DEPTH_STENCIL_ATTACHMENT, GL_TEXTURE_2D, depth_stencil.id(), 0);
-  const GLenum buffers[] = {GL_COLOR_ATTACHMENT0};
-  glDrawBuffers(1, buffers);
-  const GLenum status = glCheckFramebufferStatus(GL_FRAMEBUFFER);
-  if (status != GL_FRAMEBUFFER_COMPLETE)
-    throw GlError("tet-iso: framebuffer is incomplete (status 0x" + std::to_string(status) + ")");
+  attach_color_and_depth_stencil(f, color, depth_stencil, "tet-iso");
 }
 
 std::vector<float> read_rgba(const Framebuffer& f, int w, int h, const std::string& what) {

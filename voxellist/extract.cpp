@@ -15,6 +15,32 @@
 
 namespace hvr::voxellist {
 
+void append_tile_entries(RenderList& list, const std::vector<std::uint32_t>& start, int nw, int tiles_u, int tiles_v,
+                         std::uint16_t object) {
+  for (int w = 0; w < nw; ++w)
+    for (int tv = 0; tv < tiles_v; ++tv)
+      for (int tu = 0; tu < tiles_u; ++tu) {
+        const std::size_t key = (static_cast<std::size_t>(w) * static_cast<std::size_t>(tiles_v) + static_cast<std::size_t>(tv)) *
+                                    static_cast<std::size_t>(tiles_u) + static_cast<std::size_t>(tu);
+        if (start[key] == start[key + 1]) continue;
+        RenderListEntry e;
+        e.slice = w;
+        e.offset_u = static_cast<std::uint16_t>(tu * kTile);
+        e.offset_v = static_cast<std::uint16_t>(tv * kTile);
+        e.first = start[key];
+        e.last = e.first_clipped = e.last_clipped = e.last_in_slice = start[key + 1];
+        e.object = object;
+        for (std::uint32_t n = e.first; n < e.last_in_slice; ++n) {
+          const auto u = static_cast<std::uint8_t>(Packed::u(list.words[n])), v = static_cast<std::uint8_t>(Packed::v(list.words[n]));
+          e.u_min = std::min(e.u_min, u);
+          e.u_max = std::max(e.u_max, u);
+          e.v_min = std::min(e.v_min, v);
+          e.v_max = std::max(e.v_max, v);
+        }
+        list.entries.push_back(e);
+      }
+}
+
 namespace {
 
 struct Record {
@@ -142,27 +168,7 @@ RenderList build_copy(const std::vector<std::vector<Record>>& slices, std::uint1
       list.attributes.magnitude[at] = r.magnitude;
       list.attributes.hidden[at] = static_cast<std::uint8_t>(r.hidden >> (8 * axis));
     }
-  for (int w = 0; w < nw; ++w)
-    for (int tv = 0; tv < tiles_v; ++tv)
-      for (int tu = 0; tu < tiles_u; ++tu) {
-        const std::size_t key = (static_cast<std::size_t>(w) * tiles_v + tv) * tiles_u + tu;
-        if (start[key] == start[key + 1]) continue;
-        RenderListEntry e;
-        e.slice = w;
-        e.offset_u = static_cast<std::uint16_t>(tu * kTile);
-        e.offset_v = static_cast<std::uint16_t>(tv * kTile);
-        e.first = start[key];
-        e.last = e.first_clipped = e.last_clipped = e.last_in_slice = start[key + 1];
-        e.object = object;
-        for (std::uint32_t n = e.first; n < e.last_in_slice; ++n) {
-          const auto u = static_cast<std::uint8_t>(Packed::u(list.words[n])), v = static_cast<std::uint8_t>(Packed::v(list.words[n]));
-          e.u_min = std::min(e.u_min, u);
-          e.u_max = std::max(e.u_max, u);
-          e.v_min = std::min(e.v_min, v);
-          e.v_max = std::max(e.v_max, v);
-        }
-        list.entries.push_back(e);
-      }
+  append_tile_entries(list, start, nw, tiles_u, tiles_v, object);
   return list;
 }
 

@@ -71,4 +71,10 @@ Extraction extract(const Volume& volume, const Volume* labels, const ValueWindow
 // The isotropic grid extract() uses for a volume.
 Grid extraction_grid(const Volume& volume);
 
+// The entries of one copy whose voxels lie bucketed by (slice, tile) in scan order: `start` holds
+// nw * tiles_v * tiles_u + 1 bucket starts into list.words; one entry per non-empty tile, its
+// u/v bounds from the voxels' in-tile positions (extract and the .hvrl reader share it).
+void append_tile_entries(RenderList& list, const std::vector<std::uint32_t>& start, int nw, int tiles_u, int tiles_v,
+                         std::uint16_t object);
+
 }  // namespace hvr::voxellist

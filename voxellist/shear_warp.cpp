@@ -537,7 +537,13 @@ ShearWarpRenderer::Extracted ShearWarpRenderer::extract_volume(const Volume& vol
   const Scene& scene = *st.scene;
   if (scene.labels && scene.labels->dims() != volume.dims())
     throw InputError(what + ": dimensions differ from the label volume's");
-  Extraction ex = extract(volume, scene.labels.get(), scene.window, st.rules, st.codec, options_.threads, options_.keep);
+  return adopt(extract(volume, scene.labels.get(), scene.window, st.rules, st.codec, options_.threads, options_.keep),
+               settings);
+}
+
+ShearWarpRenderer::Extracted ShearWarpRenderer::adopt(Extraction ex, const std::vector<ObjectState>* settings) const {
+  const State& st = *state_;
+  const Scene& scene = *st.scene;
   Extracted out;
   out.grid = ex.grid;
   out.seconds = ex.seconds;
@@ -1303,22 +1309,7 @@ void ShearWarpRenderer::prepare_extracted(const Scene& scene,
   Extraction ex = lists(st.specs);
   HVR_CHECK_EQ(ex.objects.size(), st.specs.size());
   st.empty = glm::any(glm::lessThan(ex.grid.dims, glm::ivec3(2)));
-  Extracted out;
-  out.grid = ex.grid;
-  out.seconds = ex.seconds;
-  out.scanned = ex.scanned;
-  for (std::size_t i = 0; i < st.specs.size(); ++i) {
-    ObjectState os;
-    os.spec = st.specs[i];
-    if (!os.spec.has_color) os.spec.color = scene.iso_color;
-    os.tf = st.specs[i].has_transfer_function ? st.specs[i].transfer_function : scene.transfer_function;
-    os.max_magnitude = ex.objects[i].max_magnitude;
-    os.cluster_culling = ex.objects[i].cluster_culling;
-    os.copies = std::move(ex.objects[i].copies);
-    out.voxels += ex.objects[i].voxels;
-    out.objects.push_back(std::move(os));
-  }
-  show(std::move(out));
+  show(adopt(std::move(ex), nullptr));
 }
 
 }  // namespace hvr::voxellist

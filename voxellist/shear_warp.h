@@ -144,6 +144,8 @@ class ShearWarpRenderer final : public Renderer {
   struct State;
   struct Extracted;
   Extracted extract_volume(const Volume& volume, const std::vector<ObjectState>* settings, const std::string& what) const;
+  // The objects of `ex`, one per spec, with the settings of `settings` (or the scene's when null).
+  Extracted adopt(Extraction ex, const std::vector<ObjectState>* settings) const;
   void show(Extracted fresh);
   std::unique_ptr<State> state_;
   std::unique_ptr<ValueSortedMip> value_sorted_;
