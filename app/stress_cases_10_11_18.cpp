@@ -1,7 +1,6 @@
 // Hard cases 10, 11 and 18 of shared/HARD-CASES.md: depth unprojection, perspective sweep planes, quantised ranges.
 // The measured tables are in docs/stress.md (section "Cases 10, 11 and 18").
 #include <algorithm>
-#include <cstdlib>
 #include <cmath>
 #include <functional>
 #include <limits>
@@ -10,7 +9,6 @@
 #include "app/stress.h"
 #include "app/stress_cases_1_9.h"
 #include "core/errors.h"
-#include "core/io/volume_io.h"
 #include "gl/errors.h"
 
 namespace hvr::app::stress {
@@ -127,7 +125,8 @@ std::vector<Row> depth_unprojection(const Context& context) {
   std::vector<Row> rows;
   const auto full = timed_or_refuse(rows, scene, "raycast", ray_options, "non-leaping", context);
   if (!full) return rows;
-  rows.push_back(at_most("raycast", "non-leaping", "nan_pixels", static_cast<double>(non_finite_pixels(full->image)), 0.0));
+  rows.push_back(
+      at_most("raycast", "non-leaping", "nan_pixels", static_cast<double>(non_finite_pixels(full->image)), 0.0));
   {
     nlohmann::json options = ray_options;
     options["empty_space_skipping"] = true;
@@ -146,7 +145,8 @@ std::vector<Row> depth_unprojection(const Context& context) {
       const auto leap = timed_or_refuse(rows, scene, "hybrid", options, setting, context);
       if (!leap) break;  // a refusal is the same at every ratio
       const Difference d = difference(leap->image, full->image);
-      rows.push_back(at_most("hybrid", setting, "nan_pixels", static_cast<double>(non_finite_pixels(leap->image)), 0.0));
+      rows.push_back(
+          at_most("hybrid", setting, "nan_pixels", static_cast<double>(non_finite_pixels(leap->image)), 0.0));
       if (ratio <= 1e4) {
         rows.push_back(at_most("hybrid", setting, "max_lsb", d.max_lsb, 1.0));
         rows.push_back(report("hybrid", setting, "darker_pixels_over_1lsb", static_cast<double>(d.darker)));
@@ -175,7 +175,10 @@ std::vector<Row> depth_unprojection(const Context& context) {
 // within 19 degrees of the axis); corners = |x| >= 0.75 and |y| >= 0.75 (rays 47 to 55 degrees off
 // it, where the step length and opacity correction per ray differ most from the centre's).
 // Gates (HARD-CASES #11): Approx over the image (silhouettes left out of max and > 4 LSB), and
-// corner RMSE <= 1.5 x centre RMSE, for sweep and every other method that draws perspective.
+// corner RMSE <= 1.5 x centre RMSE (the centre's floored at 0.29 LSB, see below), for sweep and
+// every other method that draws perspective.
+constexpr double kRmseFloorLsb = 0.29;  // HARD-CASES §2.2: RMSE of an exact image rounded to 8 bits
+
 std::vector<Row> perspective_sweep(const Context& context) {
   const glm::ivec3 dims = context.quick ? glm::ivec3(96, 96, 16) : glm::ivec3(160, 160, 24);
   const int image = context.quick ? 64 : 256;
@@ -231,7 +234,12 @@ std::vector<Row> perspective_sweep(const Context& context) {
     const double corner_rmse = region_rmse(*out, reference, corner_region);
     rows.push_back(report(method, "perspective 90", "centre_rmse_lsb", centre_rmse));
     rows.push_back(report(method, "perspective 90", "corner_rmse_lsb", corner_rmse));
-    rows.push_back(at_most(method, "perspective 90", "corner_over_centre_rmse", corner_rmse / centre_rmse, 1.5));
+    rows.push_back(report(method, "perspective 90", "corner_over_centre_rmse_raw", corner_rmse / centre_rmse));
+    // Gated with the centre's RMSE floored at 0.29 LSB, HARD-CASES §2.2's floor (an exact renderer
+    // rounded to 8 bits): measured, raycast and sweep are at 1e-4 LSB in both regions (float
+    // rounding), where the ratio of two noise levels (2.7 and 5.2) says nothing about the rays.
+    rows.push_back(at_most(method, "perspective 90", "corner_over_centre_rmse",
+                           corner_rmse / std::max(centre_rmse, kRmseFloorLsb), 1.5));
   }
   return rows;
 }
@@ -270,7 +278,8 @@ std::vector<Row> quantised_ranges(const Context& context) {
                                  {0.3, {0.3, 1.0, 0.3, 0.03}},
                                  {0.7, {1.0, 0.8, 0.2, 0.01}},
                                  {1.0, {1.0, 0.2, 0.2, 0.05}}});
-  const TransferFunction window_tf({{0.0, {0.2, 0.4, 1.0, 0.0}}, {0.5, {0.3, 1.0, 0.3, 0.03}}, {1.0, {1.0, 0.3, 0.2, 0.05}}});
+  const TransferFunction window_tf(
+      {{0.0, {0.2, 0.4, 1.0, 0.0}}, {0.5, {0.3, 1.0, 0.3, 0.03}}, {1.0, {1.0, 0.3, 0.2, 0.05}}});
   struct Spec {
     std::string name;
     Scene scene;
@@ -319,7 +328,8 @@ std::vector<Row> quantised_ranges(const Context& context) {
   }
   std::optional<Image> ct_float_reference;
   for (const Spec& spec : specs) {
-    const auto reference = render_or_refuse(rows, spec.scene, "raycast", {{"step", 0.05}}, spec.name + " reference", context);
+    const auto reference =
+        render_or_refuse(rows, spec.scene, "raycast", {{"step", 0.05}}, spec.name + " reference", context);
     if (!reference) continue;
     if (spec.name == "ct12 float32") ct_float_reference = reference;
     if (spec.name == "ct12 uint16+1024" && ct_float_reference)
@@ -342,8 +352,6 @@ std::vector<Row> quantised_ranges(const Context& context) {
     for (const std::string& method : volume_methods()) {
       const auto out = render_or_refuse(rows, spec.scene, method, nlohmann::json::object(), spec.name, context);
       if (!out) continue;
-      if (std::getenv("HVR_STRESS18_DUMP"))
-        io::write_image(*out, std::string(std::getenv("HVR_STRESS18_DUMP")) + "/" + spec.name + " " + method + ".png");
       const MaskedError e = masked_error(*out, *reference, edge);
       rows.push_back(at_most(method, spec.name, "nan_pixels", static_cast<double>(e.non_finite), 0.0));
       rows.push_back(at_most(method, spec.name, "max_lsb_off_silhouette", e.max_lsb, 2.0));
@@ -356,8 +364,8 @@ std::vector<Row> quantised_ranges(const Context& context) {
                               100.0 * static_cast<double>(mismatch) / static_cast<double>(mine.size())));
       }
       if (float_copy)
-        if (const auto own = render_or_refuse(rows, *float_copy, method, nlohmann::json::object(), spec.name + " float32 copy",
-                                              context))
+        if (const auto own = render_or_refuse(rows, *float_copy, method, nlohmann::json::object(),
+                                              spec.name + " float32 copy", context))
           rows.push_back(report(method, spec.name, "max_lsb_vs_own_float32_render", difference(*out, *own).max_lsb));
       // The same at a fine step, with float accumulation where the method offers it (a finer step
       // with half-float accumulation adds case 3's error): what is left is neither the step's error
@@ -368,7 +376,16 @@ std::vector<Row> quantised_ranges(const Context& context) {
           if (float_accumulation) (*fine_options)["precision"] = "rgba32f";
           const std::string setting = spec.name + (float_accumulation ? " step 0.1 rgba32f" : " step 0.1");
           if (const auto fine = render_or_refuse(rows, spec.scene, method, *fine_options, setting, context))
-            rows.push_back(report(method, setting, "max_lsb_off_silhouette", masked_error(*fine, *reference, edge).max_lsb));
+            rows.push_back(
+                report(method, setting, "max_lsb_off_silhouette", masked_error(*fine, *reference, edge).max_lsb));
+          // A 40-unit function in a 65535-unit window spans 2.5 entries of the default table.
+          if (spec.name == "tf 40 of 65535" && method_help(method).find("tf_size") != std::string::npos) {
+            (*fine_options)["tf_size"] = 16384;  // 65536 is accepted but above llvmpipe's texture limit
+            if (const auto big =
+                    render_or_refuse(rows, spec.scene, method, *fine_options, setting + " tf_size 16384", context))
+              rows.push_back(report(method, setting + " tf_size 16384", "max_lsb_off_silhouette",
+                                    masked_error(*big, *reference, edge).max_lsb));
+          }
         }
       std::optional<nlohmann::json> eight_bit;
       if (method == "gl-iso") eight_bit = nlohmann::json{{"bits", 8}};
@@ -376,7 +393,8 @@ std::vector<Row> quantised_ranges(const Context& context) {
       if (!eight_bit) continue;
       const std::string setting = spec.name + (method == "gl-iso" ? " bits 8" : " rgba8");
       if (const auto plain = render_or_refuse(rows, spec.scene, method, *eight_bit, setting, context))
-        rows.push_back(report(method, setting, "max_lsb_off_silhouette", masked_error(*plain, *reference, edge).max_lsb));
+        rows.push_back(
+            report(method, setting, "max_lsb_off_silhouette", masked_error(*plain, *reference, edge).max_lsb));
     }
   }
   return rows;

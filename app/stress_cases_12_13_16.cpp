@@ -535,9 +535,16 @@ void ml_iso_image(std::vector<Row>& rows, const Context& context) {
   const auto reference = render_or_refuse(rows, scene, "raycast-analytic", {{"step", step}}, "ML iso reference", context);
   if (!out || !reference) return;
   const std::vector<char> cover = covered(*reference, 0.5f);
-  const c19::MaskedError e = c19::masked_error(*out, *reference, silhouette(cover, image, image));
-  c19::add_tight_rows(rows, "raycast", "ML iso", e);
-  rows.push_back(at_most("raycast", "ML iso", "nan_pixels", static_cast<double>(e.non_finite), 0.0));
+  // Both Tight bounds off the silhouette: the image is two-valued, so one silhouette pixel on the
+  // other side of the edge alone is 2.5 LSB of whole-image RMSE at 96^2 (reported beside).
+  const std::vector<char> edge = silhouette(cover, image, image);
+  std::vector<char> keep(edge.size());
+  for (std::size_t i = 0; i < keep.size(); ++i) keep[i] = !edge[i];
+  const KeptError e = kept_error(*out, *reference, keep);
+  rows.push_back(at_most("raycast", "ML iso", "rmse_lsb_off_silhouette", e.rmse_lsb, 1.0));
+  rows.push_back(at_most("raycast", "ML iso", "max_lsb_off_silhouette", e.max_lsb, 3.0));
+  rows.push_back(report("raycast", "ML iso", "rmse_lsb_whole_image", kept_error(*out, *reference, all_pixels(*out)).rmse_lsb));
+  rows.push_back(at_most("raycast", "ML iso", "nan_pixels", static_cast<double>(non_finite_pixels(*out)), 0.0));
   const std::vector<char> got = covered(*out, 0.5f);
   std::size_t differ = 0;
   for (std::size_t i = 0; i < got.size(); ++i) differ += got[i] != cover[i];
@@ -694,11 +701,110 @@ std::vector<Row> cubic_intersection(const Context& context) {
   ml_iso_image(rows, context);
   return rows;
 }
+
+// ---- case 16: NaN, Inf and huge values ----
+
+// Renders, recording a refusal as a report row and any other exception as a failing row (a method
+// that throws on non-finite voxels fails this case; it must not end the whole run).
+std::optional<Image> render_guarded(std::vector<Row>& rows, const Scene& scene, const std::string& method,
+                                    const std::string& setting, const Context& context) {
+  try {
+    return render_or_refuse(rows, scene, method, nlohmann::json::object(), setting, context);
+  } catch (const std::exception& e) {
+    Row r = at_most(method, setting, "exception", 1.0, 0.0);
+    r.note = e.what();
+    rows.push_back(std::move(r));
+  }
+  return std::nullopt;
+}
+
+// The float Marschner-Lobb grid (41^3) with, at seeded random voxels, 0.1% NaN, 0.1% +-Inf, 0.05%
+// +-1e38 and 0.1% denormals (+-k * the smallest denormal, k < 2^20). Reference: the same method's
+// render of the sanitised volume, the float grid normalised_samples makes under the documented
+// policy (NaN -> 0, +Inf -> 1, -Inf -> 0, finite values windowed and clamped; docs/optical-model.md),
+// drawn with the window [0, 1]: a method that sanitises as documented draws the two identically.
+// Two windows: ML's nominal [0, 1] (what a phantom scene uses; 1e38 clamps to 1) and, full run
+// only, the data's finite range [-1e38, 1e38], where every ML value normalises to 0.5 (a range
+// that breaks a float max - min). Modes dvr, mip and iso (shaded), each on every method that draws
+// it. Gate (HARD-CASES #16): 0 NaN pixels, max <= 1 LSB.
+std::vector<Row> non_finite_voxels(const Context& context) {
+  const int image = context.quick ? 64 : 128;
+  Volume dirty = phantoms::make_phantom("marschner-lobb", 41).volume;
+  {
+    std::mt19937_64 rng(1601);
+    const std::size_t count = dirty.voxel_count();
+    const auto pick = [&] { return static_cast<std::size_t>(rng() % count); };
+    for (std::size_t i = 0; i < count / 1000; ++i) dirty.set_value(pick(), std::numeric_limits<double>::quiet_NaN());
+    for (std::size_t i = 0; i < count / 1000; ++i)
+      dirty.set_value(pick(), i % 2 ? -std::numeric_limits<double>::infinity() : std::numeric_limits<double>::infinity());
+    for (std::size_t i = 0; i < count / 2000; ++i) dirty.set_value(pick(), i % 2 ? -1e38 : 1e38);
+    for (std::size_t i = 0; i < count / 1000; ++i) {
+      const double k = static_cast<double>(1 + rng() % (1u << 20));
+      dirty.set_value(pick(), (i % 2 ? -k : k) * static_cast<double>(std::numeric_limits<float>::denorm_min()));
+    }
+  }
+  const auto dirty_volume = std::make_shared<const Volume>(std::move(dirty));
+  std::vector<Row> rows;
+  rows.push_back(report("-", "", "nan_voxels", static_cast<double>(dirty_volume->range().nan_count)));
+  rows.push_back(report("-", "", "inf_voxels", static_cast<double>(dirty_volume->range().pos_inf_count +
+                                                                    dirty_volume->range().neg_inf_count)));
+  struct WindowSpec {
+    std::string name;
+    ValueWindow window;
+  };
+  std::vector<WindowSpec> windows = {{"nominal window", {0.0, 1.0}}};
+  if (!context.quick) windows.push_back({"data window", {dirty_volume->range().min, dirty_volume->range().max}});
+  const TransferFunction dvr_tf({{0.0, {0, 0, 0, 0}},
+                                 {0.45, {0.2, 0.4, 1.0, 0.0}},
+                                 {0.5, {1.0, 0.9, 0.5, 0.3}},
+                                 {0.55, {0.2, 0.4, 1.0, 0.05}},
+                                 {1.0, {1.0, 0.2, 0.1, 0.6}}});
+  for (const WindowSpec& w : windows) {
+    const std::vector<float> clean_values = normalised_samples(*dirty_volume, w.window);
+    Volume clean(dirty_volume->dims(), ScalarType::kFloat32, dirty_volume->spacing(), dirty_volume->origin());
+    for (std::size_t i = 0; i < clean_values.size(); ++i) clean.set_value(i, clean_values[i]);
+    Scene dirty_scene = volume_scene(*dirty_volume, "case 16 dirty", image);
+    dirty_scene.window = w.window;
+    Scene clean_scene = volume_scene(std::move(clean), "case 16 sanitised", image);
+    clean_scene.window = {0.0, 1.0};
+    for (Scene* scene : {&dirty_scene, &clean_scene}) {
+      scene->camera.azimuth_deg = 30;
+      scene->camera.elevation_deg = 20;
+      scene->shading.enabled = true;
+    }
+    for (const Mode mode : {Mode::kDvr, Mode::kMip, Mode::kIso}) {
+      const std::string setting =
+          w.name + (mode == Mode::kDvr ? " dvr" : mode == Mode::kMip ? " mip" : " iso");
+      for (Scene* scene : {&dirty_scene, &clean_scene}) {
+        scene->mode = mode;
+        scene->transfer_function = mode == Mode::kMip ? grey_mip_tf() : dvr_tf;
+      }
+      for (const std::string& method : volume_methods()) {
+        const auto out = render_guarded(rows, dirty_scene, method, setting, context);
+        if (!out) continue;
+        rows.push_back(at_most(method, setting, "nan_pixels", static_cast<double>(non_finite_pixels(*out)), 0.0));
+        const auto reference = render_guarded(rows, clean_scene, method, setting + " sanitised", context);
+        if (!reference) continue;
+        rows.push_back(at_most(method, setting, "max_lsb_vs_sanitised", kept_error(*out, *reference, all_pixels(*out)).max_lsb, 1.0));
+        // The corruption shows: against the uncorrupted grid the image differs (so the gate above
+        // is not met by a method that ignores the voxels' values).
+        if (method == "raycast" && w.name == "nominal window") {
+          Scene original = clean_scene;
+          original.volume = std::make_shared<const Volume>(phantoms::make_phantom("marschner-lobb", 41).volume);
+          if (const auto plain = render_guarded(rows, original, method, setting + " uncorrupted", context))
+            rows.push_back(report(method, setting, "max_lsb_vs_uncorrupted", kept_error(*out, *plain, all_pixels(*out)).max_lsb));
+        }
+      }
+    }
+  }
+  return rows;
+}
 }  // namespace
 
 void register_cases_12_13_16() {
   register_case(12, "RTVR 12-bit gradients, LUT shading", rtvr_gradients);
   register_case(13, "cubic ray-cell intersection", cubic_intersection);
+  register_case(16, "NaN, Inf and huge voxel values", non_finite_voxels);
 }
 
 }  // namespace hvr::app::stress

@@ -342,9 +342,14 @@ std::vector<Row> case14_slivers(const Context& context) {
     // error can be told apart from the method's ordinary error on this mesh.
     TetMesh plain = base;
     for (std::size_t i = 0; i < plain.points.size(); ++i) plain.values[i] = variant.value(plain.points[i]);
+    const double control_reference_length =
+        mesh_scene(plain, base_report, "stress 14 control", variant.window, image).reference_length;
     for (const bool injected_mesh : {true, false}) {
       Scene scene = mesh_scene(injected_mesh ? mesh : plain, injected_mesh ? rep : base_report,
                                "stress 14 " + variant.name, variant.window, image);
+      // The control's reference length for both: the injected cells change the mean cell volume
+      // (by 0.01%), which would move tet-slice's slice lattice and with it the sampling error.
+      scene.reference_length = control_reference_length;
       if (variant.iso) make_sphere_iso(scene, variant.shaded);
       // An oblique view and an exact axis view: the latter puts rays on the lattice's planes,
       // where the jittered slivers stand edge-on.

@@ -71,6 +71,18 @@ Image per_ray_image(const Scene& scene, const std::function<glm::dvec4(const Ray
 
 namespace {
 
+// The exact image of a box of constant value 0 under the scene's transfer function: per ray, the
+// closed-form chord through the box.
+Image homogeneous_box_image(const Scene& scene) {
+  glm::dvec3 lo, hi;
+  scene.domain(lo, hi);
+  return per_ray_image(scene, [&](const Ray& ray) {
+    const auto span = clip_box(ray, lo, hi);
+    return span ? linear_segment(scene.transfer_function, scene.reference_length, 0.0, 0.0, span->second - span->first)
+                : glm::dvec4(0.0);
+  });
+}
+
 // 8-point Gauss-Legendre on [-1, 1].
 constexpr std::array<double, 4> kGlNode = {0.1834346424956498, 0.5255324099163290, 0.7966664774136267,
                                            0.9602898564975363};
@@ -334,13 +346,7 @@ std::vector<Row> opacity_correction(const Context& context) {
   for (const ViewSpec& v : views) {
     scene.camera.azimuth_deg = v.azimuth;
     scene.camera.elevation_deg = v.elevation;
-    glm::dvec3 lo, hi;
-    scene.domain(lo, hi);
-    const Image reference = per_ray_image(scene, [&](const Ray& ray) {
-      const auto span = clip_box(ray, lo, hi);
-      return span ? linear_segment(scene.transfer_function, scene.reference_length, 0.0, 0.0, span->second - span->first)
-                  : glm::dvec4(0.0);
-    });
+    const Image reference = homogeneous_box_image(scene);
     const std::vector<char> edge = silhouette(covered(reference, 0.5f / 255.0f), image, image);
     const std::vector<char> near_edge = dilate(edge, image, image, 2);
     // Each method's defaults (gated), slice2d's stored slices (gated: the paper's variant), and
@@ -395,11 +401,7 @@ std::vector<Row> many_slices(const Context& context) {
     scene.transfer_function = TransferFunction({{0.0, {0.9, 0.7, 0.5, a}}, {1.0, {0.9, 0.7, 0.5, a}}});
     glm::dvec3 lo, hi;
     scene.domain(lo, hi);
-    const Image reference = per_ray_image(scene, [&](const Ray& ray) {
-      const auto span = clip_box(ray, lo, hi);
-      return span ? linear_segment(scene.transfer_function, scene.reference_length, 0.0, 0.0, span->second - span->first)
-                  : glm::dvec4(0.0);
-    });
+    const Image reference = homogeneous_box_image(scene);
     const std::vector<char> edge = silhouette(covered(reference, 0.5f / 255.0f), image, image);
     const std::vector<char> near_edge = dilate(edge, image, image, 2);
     const std::string a_name = "A " + key_number(total);

@@ -351,7 +351,11 @@ GreyImage PlaneConvolver::sample_and_filter(const PlaneGrid& grid, const FilterS
   check("slice: plane pass");
   stats.samples += static_cast<std::uint64_t>(grid.width) * static_cast<std::uint64_t>(grid.height);
   stats.phases_ms.emplace_back("plane pass", ms_since(t0));
-  t0 = Clock::now();
+  return filter_and_read(spec, stats);
+}
+
+GreyImage PlaneConvolver::filter_and_read(const FilterSpec& spec, FrameStats& stats) {
+  auto t0 = Clock::now();
   int current = 0;
   run_filter_passes(current, spec, stats);
   glFinish();
@@ -372,14 +376,8 @@ GreyImage PlaneConvolver::filter(const GreyImage& image, const FilterSpec& spec,
   glBindTexture(GL_TEXTURE_2D, t.texture.id());
   glTexImage2D(GL_TEXTURE_2D, 0, GL_R32F, image.width, image.height, 0, GL_RED, GL_FLOAT, image.values.data());
   check("slice: upload image");
-  int current = 0;
-  run_filter_passes(current, spec, stats);
-  glFinish();
-  stats.phases_ms.emplace_back("filter passes", ms_since(t0));
-  t0 = Clock::now();
-  GreyImage out = read(current);
-  stats.phases_ms.emplace_back("readback", ms_since(t0));
-  return out;
+  stats.phases_ms.emplace_back("upload", ms_since(t0));
+  return filter_and_read(spec, stats);
 }
 
 // ---------------------------------------------------------------------------------------------

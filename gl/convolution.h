@@ -87,6 +87,8 @@ class PlaneConvolver {
   Target& target(int index, int width, int height);
   void run_filter_passes(int& current, const FilterSpec& spec, FrameStats& stats);
   GreyImage read(int index);
+  // The filter passes from target 0 and the readback, each timed into stats.phases_ms.
+  GreyImage filter_and_read(const FilterSpec& spec, FrameStats& stats);
   void draw_into(int index, GLuint program, int input);
 
   std::shared_ptr<Context> context_;  // first member: created first, destroyed last

@@ -23,6 +23,9 @@ namespace hvr::voxellist {
 
 namespace {
 
+using codec::get_u32;
+using codec::put_u32;
+
 // Channel ids in block headers, and the order of the body after the positions: what a preview
 // needs first, the gradients (most of the bytes, 000 §5.4) last.
 enum BlockId : std::uint8_t { kPositionsId = 0, kValueId = 1, kGradientId = 2, kMagnitudeId = 3, kHiddenId = 4, kEndId = 255 };
@@ -53,14 +56,6 @@ constexpr std::size_t kMaxObjects = 4096;  // shearwarp's limit
 // hidden) and the decoders' temporaries.
 constexpr std::uint64_t kDecodedBytesPerVoxel = 2 * sizeof(CodedVoxel) + 3 * 13 + 16;
 
-void put_u32(std::string& out, std::uint32_t v) {
-  for (int i = 0; i < 4; ++i) out.push_back(static_cast<char>((v >> (8 * i)) & 0xFFu));
-}
-std::uint32_t get_u32(std::string_view in, std::size_t at) {
-  std::uint32_t v = 0;
-  for (int i = 0; i < 4; ++i) v |= static_cast<std::uint32_t>(static_cast<unsigned char>(in[at + static_cast<std::size_t>(i)])) << (8 * i);
-  return v;
-}
 std::uint32_t crc_of(std::string_view a, std::string_view b = {}) {
   uLong crc = crc32(0L, Z_NULL, 0);
   crc = crc32(crc, reinterpret_cast<const Bytef*>(a.data()), static_cast<uInt>(a.size()));

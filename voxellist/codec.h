@@ -102,6 +102,16 @@ inline constexpr std::uint32_t kHvrlVersion = 1;
 // on data an encoder cannot have written.
 namespace codec {
 
+// Little-endian 32-bit words, the file's byte order; get_u32 reads in[at, at + 4).
+inline void put_u32(std::string& out, std::uint32_t v) {
+  for (int i = 0; i < 4; ++i) out.push_back(static_cast<char>((v >> (8 * i)) & 0xFFu));
+}
+inline std::uint32_t get_u32(std::string_view in, std::size_t at) {
+  std::uint32_t v = 0;
+  for (int i = 0; i < 4; ++i) v |= static_cast<std::uint32_t>(static_cast<unsigned char>(in[at + static_cast<std::size_t>(i)])) << (8 * i);
+  return v;
+}
+
 // The box a position block's voxels lie in (inclusive).
 struct Box {
   int x0 = 0, y0 = 0, z0 = 0, x1 = 0, y1 = 0, z1 = 0;

@@ -387,14 +387,6 @@ class RunReader {
   bool started_ = false;
 };
 
-void put_u32(std::string& out, std::uint32_t v) {
-  for (int i = 0; i < 4; ++i) out.push_back(static_cast<char>((v >> (8 * i)) & 0xFFu));
-}
-std::uint32_t get_u32(std::string_view in, std::size_t at) {
-  std::uint32_t v = 0;
-  for (int i = 0; i < 4; ++i) v |= static_cast<std::uint32_t>(static_cast<unsigned char>(in[at + static_cast<std::size_t>(i)])) << (8 * i);
-  return v;
-}
 
 // Splits a payload of sub-streams prefixed by the sizes of all but the last.
 std::vector<std::string_view> split(std::string_view payload, std::size_t parts) {
