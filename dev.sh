@@ -109,7 +109,10 @@ case "${1:-build}" in
     build
     ctest --test-dir build --output-on-failure -j "$(nproc)"
     # The quick speed/error suite as a smoke test: it fails on an error or a NaN image, never on a timing.
-    ./build/app/hvr bench --quick -o build/bench-quick ;;
+    ./build/app/hvr bench --quick -o build/bench-quick
+    # The hard cases: fails when a row that passed in the checked-in outcomes fails now (a failing
+    # row that failed before is information, docs/stress.md), never on a timing.
+    ./build/app/hvr stress --quick -o build/stress-quick --expected bench/stress-expected-quick.json | tail -n 3 ;;
   sanitize) sanitize ;;
   fuzz) fuzz "${@:2}" ;;
   demo)

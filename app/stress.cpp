@@ -4,6 +4,7 @@
 #include <algorithm>
 #include <cmath>
 #include <cstdio>
+#include <cstdlib>
 #include <iostream>
 #include <map>
 #include <set>
@@ -159,6 +160,9 @@ void add_stress_command(CLI::App& app) {
         throw InputError(args->expected + ": not valid JSON: " + e.what());
       }
       if (!expected.is_object()) throw InputError(args->expected + ": expected an object of \"KEY\": \"pass\" | \"fail\"");
+      for (auto it = expected.begin(); it != expected.end(); ++it)
+        if (it.value() != "pass" && it.value() != "fail")
+          throw InputError(args->expected + ": \"" + it.key() + "\": expected \"pass\" or \"fail\", got " + it.value().dump());
     }
     Context context;
     context.threads = args->threads;
@@ -199,6 +203,16 @@ void add_stress_command(CLI::App& app) {
     }
     std::printf("stress: %d rows pass, %d fail (failing cases are information: docs/stress.md)\n", passed, failed);
     if (!args->expected.empty()) {
+      // With --cases, only the rows of the cases that ran are expected.
+      if (!wanted.empty()) {
+        nlohmann::json ran = nlohmann::json::object();
+        for (auto it = expected.begin(); it != expected.end(); ++it) {
+          const std::string& key = it.key();
+          const int number = std::atoi(key.substr(0, key.find('/')).c_str());
+          if (wanted.count(number)) ran[key] = it.value();
+        }
+        expected = std::move(ran);
+      }
       const std::vector<std::string> lost = regressions(expected, outcome);
       std::size_t fresh = 0;
       for (const auto& [key, pass] : outcome) fresh += !expected.contains(key);

@@ -90,8 +90,10 @@ double region_rmse(const Image& actual, const Image& reference, const std::vecto
 // docs/hybrid.md says it takes exactly the ray caster's lattice samples inside its span, so any
 // difference is a sample the leap skipped). Gates (HARD-CASES #10): f/n <= 1e4: max <= 1 LSB;
 // 1e6: no pixel darker than the non-leaping image by more than 1 LSB. The ray caster's own leap
-// (empty_space_skipping, no depth buffer) gets the max gate at every ratio-free setting. Speed-up
-// (non-leaping time / leaping time, one frame each) is a report row: speed is never gated.
+// (empty_space_skipping, which needs no depth buffer) gets the max gate once. Speed-up
+// (non-leaping time / leaping time, one frame each) is a report row: speed is never gated. The
+// paper's culling (culling = transfer_function: 8-bit opacity at slice samples), reported, shows
+// that the measures see a leap that skips material.
 std::vector<Row> depth_unprojection(const Context& context) {
   const int n = context.quick ? 128 : 256, image = context.quick ? 128 : 256;
   Volume volume(glm::ivec3(n), ScalarType::kFloat32);
@@ -158,6 +160,16 @@ std::vector<Row> depth_unprojection(const Context& context) {
       // Work, deterministic unlike the time: what the depth margins leave of the leap.
       rows.push_back(report("hybrid", setting, "samples_vs_non_leaping",
                             static_cast<double>(leap->stats.samples) / static_cast<double>(full->stats.samples)));
+    }
+  }
+  {
+    nlohmann::json options = ray_options;
+    options["culling"] = "transfer_function";
+    const std::string setting = "culling transfer_function";
+    if (const auto out = render_or_refuse(rows, scene, "hybrid", options, setting, context)) {
+      const Difference d = difference(*out, full->image);
+      rows.push_back(report("hybrid", setting, "max_lsb", d.max_lsb));
+      rows.push_back(report("hybrid", setting, "darker_pixels_over_1lsb", static_cast<double>(d.darker)));
     }
   }
   return rows;
@@ -356,13 +368,15 @@ std::vector<Row> quantised_ranges(const Context& context) {
       rows.push_back(at_most(method, spec.name, "nan_pixels", static_cast<double>(e.non_finite), 0.0));
       rows.push_back(at_most(method, spec.name, "max_lsb_off_silhouette", e.max_lsb, 2.0));
       rows.push_back(report(method, spec.name, "rmse_lsb", e.rmse_lsb));
-      if (spec.scene.mode == Mode::kIso) {
-        const std::vector<char> mine = covered(*out, 0.5f / 255.0f);
+      // An unshaded plane has one colour wherever it is: where it is shows in the coverage.
+      const auto coverage_mismatch = [&](const Image& img) {
+        const std::vector<char> mine = covered(img, 0.5f / 255.0f);
         std::size_t mismatch = 0;
         for (std::size_t i = 0; i < mine.size(); ++i) mismatch += mine[i] != coverage[i];
-        rows.push_back(report(method, spec.name, "coverage_mismatch_%",
-                              100.0 * static_cast<double>(mismatch) / static_cast<double>(mine.size())));
-      }
+        return 100.0 * static_cast<double>(mismatch) / static_cast<double>(mine.size());
+      };
+      if (spec.scene.mode == Mode::kIso)
+        rows.push_back(report(method, spec.name, "coverage_mismatch_%", coverage_mismatch(*out)));
       if (float_copy)
         if (const auto own = render_or_refuse(rows, *float_copy, method, nlohmann::json::object(),
                                               spec.name + " float32 copy", context))
@@ -392,9 +406,12 @@ std::vector<Row> quantised_ranges(const Context& context) {
       if (method == "slice2d" || method == "slice3d") eight_bit = nlohmann::json{{"precision", "rgba8"}};
       if (!eight_bit) continue;
       const std::string setting = spec.name + (method == "gl-iso" ? " bits 8" : " rgba8");
-      if (const auto plain = render_or_refuse(rows, spec.scene, method, *eight_bit, setting, context))
+      if (const auto plain = render_or_refuse(rows, spec.scene, method, *eight_bit, setting, context)) {
         rows.push_back(
             report(method, setting, "max_lsb_off_silhouette", masked_error(*plain, *reference, edge).max_lsb));
+        if (spec.scene.mode == Mode::kIso)
+          rows.push_back(report(method, setting, "coverage_mismatch_%", coverage_mismatch(*plain)));
+      }
     }
   }
   return rows;

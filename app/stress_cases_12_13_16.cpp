@@ -222,7 +222,7 @@ void blob_mip(std::vector<Row>& rows, const Context& context) {
 // that each one's maximum along the ray is its own closed form to < 1e-2, the other's tail there), which decides the correct blob;
 // a pixel picked the blob whose maximum its value is closer to. Pixels whose decision a small error could flip are left out (the analogue of
 // silhouettes): a front maximum within 0.04 of the threshold, or two candidate maxima within 0.04
-// of each other. Gate: 0 wrong pixels (100% correct).
+// of each other, and their 1 px neighbours (below). Gate: 0 wrong pixels (100% correct).
 void two_blob_lmip(std::vector<Row>& rows, const Context& context) {
   const int n = context.quick ? 64 : 96, image = context.quick ? 96 : 160;
   struct Blob {
@@ -278,6 +278,19 @@ void two_blob_lmip(std::vector<Row>& rows, const Context& context) {
         if (m[front] > threshold) expected[i] = static_cast<int>(front);
         else if (m[back] > threshold + margin) expected[i] = static_cast<int>(back);
       }
+    // The decision edge is a discontinuity of the image, like a silhouette: pixels within 1 px of
+    // a pixel with another label (undecidable counts as one) are left out, as HARD-CASES §2.1
+    // leaves silhouettes out of max-error gates.
+    std::vector<int> label = expected;
+    for (int y = 0; y < image; ++y)
+      for (int x = 0; x < image; ++x)
+        for (int dy = -1; dy <= 1; ++dy)
+          for (int dx = -1; dx <= 1; ++dx) {
+            const int u = std::clamp(x + dx, 0, image - 1), w = std::clamp(y + dy, 0, image - 1);
+            if (expected[static_cast<std::size_t>(w) * image + u] != expected[static_cast<std::size_t>(y) * image + x])
+              label[static_cast<std::size_t>(y) * image + x] = -1;
+          }
+    expected = label;
     std::size_t decidable = 0;
     for (const int e : expected) decidable += e >= 0;
     rows.push_back(report("-", v.name, "decidable_pixels", static_cast<double>(decidable)));

@@ -343,10 +343,10 @@ std::vector<Row> case14_slivers(const Context& context) {
     TetMesh plain = base;
     for (std::size_t i = 0; i < plain.points.size(); ++i) plain.values[i] = variant.value(plain.points[i]);
     const double control_reference_length =
-        mesh_scene(plain, base_report, "stress 14 control", variant.window, image).reference_length;
+        mesh_scene(plain, base_report, "14 control", variant.window, image).reference_length;
     for (const bool injected_mesh : {true, false}) {
       Scene scene = mesh_scene(injected_mesh ? mesh : plain, injected_mesh ? rep : base_report,
-                               "stress 14 " + variant.name, variant.window, image);
+                               "14 " + variant.name, variant.window, image);
       // The control's reference length for both: the injected cells change the mean cell volume
       // (by 0.01%), which would move tet-slice's slice lattice and with it the sampling error.
       scene.reference_length = control_reference_length;
@@ -499,7 +499,7 @@ std::vector<Row> case15_non_convex(const Context& context) {
   for (const Variant& variant : variants) {
     TetMesh mesh = c_shaped(n, variant.field);
     TetMeshReport rep;
-    Scene scene = mesh_scene(mesh, rep, "stress 15 " + variant.name,
+    Scene scene = mesh_scene(mesh, rep, "15 " + variant.name,
                              variant.iso ? ValueWindow{0.0, 1.2} : ValueWindow{0.0, 1.0}, image);
     if (variant.iso) make_sphere_iso(scene, variant.shaded);
     std::vector<Run> runs;

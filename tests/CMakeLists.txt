@@ -12,7 +12,7 @@ hvr_test(core_tests core/volume_test.cpp core/memory_budget_test.cpp core/atomic
 hvr_test(raycast_tests raycast/cell_intersection_test.cpp raycast/raycaster_test.cpp raycast/tet_raycast_test.cpp)
 hvr_test(app_tests app/cli_test.cpp)
 add_dependencies(app_tests hvr)
-hvr_test(bench_tests app/bench_suite_test.cpp)
+hvr_test(bench_tests app/bench_suite_test.cpp app/stress_test.cpp)
 target_link_libraries(bench_tests PRIVATE hvr_app)
 add_dependencies(bench_tests hvr)
 hvr_test(gl_tests gl/slice3d_test.cpp gl/slice2d_test.cpp gl/hybrid_test.cpp gl/resources_test.cpp
