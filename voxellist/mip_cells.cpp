@@ -859,4 +859,13 @@ Image MipCellsRenderer::render(const View& view, FrameStats& stats) {
   return image;
 }
 
+std::uint64_t MipCellsRenderer::memory_bytes() const {
+  std::uint64_t bytes = samples_.capacity() * sizeof(float) + cells_.capacity() * sizeof(Cell) +
+                        all_.capacity() * sizeof(std::uint32_t) + maxima_.capacity() * sizeof(double) +
+                        tile_offset_.capacity() * sizeof(std::size_t) + tile_cells_.capacity() * sizeof(TileEntry);
+  for (const auto& k : kept_) bytes += k.capacity() * sizeof(std::uint64_t);
+  for (const auto& l : lists_) bytes += l.capacity() * sizeof(std::uint32_t);
+  return bytes;
+}
+
 }  // namespace hvr::voxellist

@@ -61,6 +61,8 @@ class MipCellsRenderer final : public Renderer {
   void prepare(const Scene& scene) override;
   Image render(const View& view, FrameStats& stats) override;
   std::vector<std::pair<std::string, double>> prepare_stats() const override;
+  // The samples, the sorted cells, the kept sets and the cluster lists built so far.
+  std::uint64_t memory_bytes() const override;
 
   const MipCellsFrame& last_frame() const { return frame_; }
   // The last frame's ray maxima (normalised scalar, row 0 at the top; -1: no cell reached the

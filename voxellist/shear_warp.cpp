@@ -385,6 +385,7 @@ ShearWarpRenderer::~ShearWarpRenderer() = default;
 std::size_t ShearWarpRenderer::object_count() const { return state_->objects.size(); }
 
 std::uint64_t ShearWarpRenderer::memory_bytes() const {
+  if (value_sorted_) return value_sorted_->memory_bytes();
   std::uint64_t bytes = 0;
   for (const ObjectState& o : state_->objects)
     for (const RenderList& list : o.copies) {

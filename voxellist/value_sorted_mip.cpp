@@ -241,6 +241,20 @@ const ValueSortedList& ValueSortedMip::list() const {
   return state_->last ? *state_->last : state_->list;
 }
 
+std::uint64_t ValueSortedMip::memory_bytes() const {
+  const State& st = *state_;
+  auto list_bytes = [](const ValueSortedList& l) {
+    return l.entries.capacity() * sizeof(ValueEntry) + l.positions.capacity() * sizeof(std::uint32_t) +
+           l.magnitude.capacity() * sizeof(std::uint16_t);
+  };
+  std::uint64_t bytes = list_bytes(st.list) + list_bytes(st.contour_list) + st.set_mask.capacity() * sizeof(std::uint16_t);
+  for (const ValueSortedList& l : st.set_lists) bytes += list_bytes(l);
+  bytes += st.q.capacity() * sizeof(std::int16_t) + st.m.capacity() * sizeof(float) +
+           st.bits.capacity() * sizeof(std::uint64_t) + st.global.capacity() * sizeof(glm::vec4) +
+           base_values_.capacity() * sizeof(float);
+  return bytes;
+}
+
 namespace {
 
 // The 12-bit floor the lists must hold for a mode: the transfer function's, and LMIP's threshold

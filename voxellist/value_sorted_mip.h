@@ -178,6 +178,8 @@ class ValueSortedMip {
   const std::vector<float>& base_values() const { return base_values_; }
   // The sorted list the last frame used.
   const ValueSortedList& list() const;
+  // What prepare and the frames built: the sorted lists, the view-set mask and the frame buffers.
+  std::uint64_t memory_bytes() const;
 
  private:
   struct State;

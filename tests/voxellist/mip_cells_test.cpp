@@ -201,6 +201,8 @@ TEST(MipCells, EliminationRemovesCellsHiddenByHigherOnes) {
   }
   EXPECT_EQ(grid, 32.0 * 32 * 32);
   EXPECT_LT(above, grid);  // its transfer function is transparent below 0.3
+  // What it reports building holds at least the float samples and one record per listed cell.
+  EXPECT_GE(static_cast<double>(r.memory_bytes()), 33.0 * 33 * 33 * sizeof(float) + above * sizeof(MipCellsRenderer::Cell));
   EXPECT_LT(kept_fraction(ml), 0.9);
 }
 

@@ -23,6 +23,8 @@ namespace {
 
 using voxellist::ShearWarpRenderer;
 using voxellist::ValueSortedMip;
+using voxellist::ValueEntry;
+using voxellist::ValueSortedList;
 
 voxellist::ShearWarpOptions options_from(const nlohmann::json& json, int threads = 0) {
   MethodOptions mo;
@@ -399,6 +401,10 @@ TEST(ValueSortedMip, ThresholdAndWeightChangesNeedNoPreprocessing) {
   r.prepare(scene);
   FrameStats stats;
   r.render(view, stats);
+  // The value-sorted path counts its own lists (the composite path's RenderLists are not built).
+  const ValueSortedList& sorted = r.value_sorted()->list();
+  EXPECT_GE(r.memory_bytes(), sorted.positions.size() * sizeof(std::uint32_t) + sorted.entries.size() * sizeof(ValueEntry));
+  EXPECT_GT(sorted.positions.size(), 0u);
   for (const float t : {0.5f, 0.8f, 0.25f, 0.6f}) {
     r.value_sorted()->set_lmip_threshold(t);
     const Image image = r.render(view, stats);
