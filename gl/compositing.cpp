@@ -2,8 +2,10 @@
 #include "gl/compositing.h"
 
 #include <cmath>
+#include <string>
 #include <vector>
 
+#include "core/errors.h"
 #include "gl/errors.h"
 #include "gl/loader.h"
 
@@ -84,6 +86,12 @@ void set_texture_parameters(GLenum target, GLint filter) {
 }
 
 void upload_transfer_function(const Texture& texture, const TransferFunction& tf, int size) {
+  // The option allows up to 65536 entries; a driver may hold fewer in one row (llvmpipe: 16384).
+  GLint limit = 0;
+  glGetIntegerv(GL_MAX_TEXTURE_SIZE, &limit);
+  if (size > limit)
+    throw InputError("method.tf_size: " + std::to_string(size) + " entries exceed this driver's 2D texture limit of " +
+                     std::to_string(limit));
   const auto lut = tf.lut(size);
   glBindTexture(GL_TEXTURE_2D, texture.id());
   glTexImage2D(GL_TEXTURE_2D, 0, GL_RGBA32F, size, 1, 0, GL_RGBA, GL_FLOAT, lut.data());

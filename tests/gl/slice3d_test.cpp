@@ -192,5 +192,19 @@ TEST(Slice3d, AlphaTestCullsFragments) {
   EXPECT_NE(kept.at(24, 24), scene.background);
 }
 
+// A table longer than the driver's 2D texture limit is the option's fault, said as an input
+// error naming it, not a GL error from the upload (llvmpipe holds 16384 texels in a row).
+TEST(Slice3d, TransferFunctionLongerThanTheDriverAllowsIsAnInputError) {
+  if (auto why = context_missing("auto"); !why.empty()) GTEST_SKIP() << why;
+  const Scene scene = test::phantom_scene("marschner-lobb", 9, 16);
+  EXPECT_NO_THROW(render_gl(scene, {{"tf_size", 2}}));
+  try {
+    render_gl(scene, {{"tf_size", 65536}});
+    FAIL() << "65536 entries uploaded";
+  } catch (const InputError& e) {
+    EXPECT_NE(std::string(e.what()).find("method.tf_size: 65536 entries exceed"), std::string::npos) << e.what();
+  }
+}
+
 }  // namespace
 }  // namespace hvr
