@@ -194,8 +194,9 @@ struct Injected {
 //  - on some other boundary faces a cap (a, b, c, a'), a' a new point at exactly a's position
 //    (exactly zero volume, a duplicated vertex), and a cell (a, a, b, c) with a repeated index;
 //  - duplicated points (near the centre and under the visible iso-surface): a copy of a point
-//    with its value, and every other cell around the point moved to the copy. Geometrically the mesh is unchanged, topologically it
-//    now has inner boundary faces (clean() does not merge points).
+//    with its value, and every other cell around the point moved to the copy. Geometrically the
+//    mesh is unchanged, topologically it now has inner boundary faces (clean() does not merge
+//    points).
 Injected inject(TetMesh& mesh, const std::function<double(glm::dvec3)>& value) {
   Injected what;
   const TetTopology topo = build_topology(mesh, "stress 14");
@@ -258,9 +259,8 @@ std::vector<Row> case14_slivers(const Context& context) {
   const phantoms::Phantom ml = phantoms::make_phantom("marschner-lobb", 2, "stress 14");
   const std::shared_ptr<const phantoms::AnalyticField> ml_field = ml.field;
 
-  // Two meshes on the same points: ML values for DVR, the distance from the centre for the sphere
-  // iso-surface.
-  // The iso-surface twice: unlit (coverage and depth only: the colour is iso.color) and shaded.
+  // Meshes on the same points: ML values for DVR, the distance from the centre for the sphere
+  // iso-surface, which runs twice: unlit (coverage only: the colour is iso.color) and shaded.
   struct Variant {
     std::string name;
     std::function<double(glm::dvec3)> value;
@@ -279,7 +279,8 @@ std::vector<Row> case14_slivers(const Context& context) {
   double worst_quality = 1.0;
   for (std::size_t c = 0; c < base.tets.size(); ++c) worst_quality = std::min(worst_quality, quality(base, c));
   rows.push_back(report("-", "delaunay", "cells", static_cast<double>(base.tets.size())));
-  rows.push_back(report("-", "delaunay", "delaunay_degenerate_removed", static_cast<double>(base_report.degenerate_removed)));
+  rows.push_back(report("-", "delaunay", "delaunay_degenerate_removed",
+                        static_cast<double>(base_report.degenerate_removed)));
   rows.push_back(report("-", "delaunay", "min_6V_over_l3", worst_quality));
 
   bool checked_loading = false;
@@ -291,13 +292,13 @@ std::vector<Row> case14_slivers(const Context& context) {
     const TetMeshReport rep = clean(mesh, "stress 14 mesh");
     if (!checked_loading) {
       checked_loading = true;
-      // clean(): the degenerate cells removed and counted, the slivers kept, nothing reoriented
-      // (the caps are wound positively, the Delaunay cells cleaned before).
+      // clean(): the degenerate cells removed and counted, the slivers kept.
       rows.push_back(exactly("-", "clean", "degenerate_removed", static_cast<double>(rep.degenerate_removed),
                              static_cast<double>(injected.degenerate)));
       rows.push_back(exactly("-", "clean", "cells_kept", static_cast<double>(mesh.tets.size()),
                              static_cast<double>(raw.tets.size() - injected.degenerate)));
       rows.push_back(report("-", "clean", "slivers_injected", static_cast<double>(injected.slivers)));
+      rows.push_back(report("-", "clean", "inverted_reoriented", static_cast<double>(rep.inverted_reoriented)));
       rows.push_back(report("-", "clean", "points_duplicated", static_cast<double>(injected.duplicated)));
       // Loading: the raw mesh through a legacy VTK file and the reader, which must report the
       // same and not throw.
@@ -316,7 +317,8 @@ std::vector<Row> case14_slivers(const Context& context) {
       }
       std::error_code ignored;
       std::filesystem::remove(file, ignored);
-      Row removed = exactly("-", "load vtk", "degenerate_removed", loaded_removed, static_cast<double>(injected.degenerate));
+      Row removed =
+          exactly("-", "load vtk", "degenerate_removed", loaded_removed, static_cast<double>(injected.degenerate));
       removed.note = why;
       rows.push_back(removed);
       rows.push_back(exactly("-", "load vtk", "cells_kept", loaded_cells, static_cast<double>(mesh.tets.size())));
@@ -368,7 +370,8 @@ std::vector<Row> case14_slivers(const Context& context) {
           continue;
         }
         if (injected_mesh)
-          rows.push_back(at_most("tet-raycast", setting, "nan_pixels", static_cast<double>(non_finite_pixels(*reference)), 0.0));
+          rows.push_back(
+              at_most("tet-raycast", setting, "nan_pixels", static_cast<double>(non_finite_pixels(*reference)), 0.0));
         for (const std::string& method : mesh_methods())
           for (const auto& [label, options] : method_settings(method)) {
             const std::string where = setting + (label.empty() ? "" : " " + label);
@@ -457,7 +460,8 @@ std::vector<char> gap_rays(const Scene& scene, double unit) {
         at = std::max(at, t1);
       }
       if (chord->second > at + 1e-9) ++pieces;
-      gap[static_cast<std::size_t>(y) * static_cast<std::size_t>(view.width) + static_cast<std::size_t>(x)] = pieces > 1;
+      const auto row = static_cast<std::size_t>(y) * static_cast<std::size_t>(view.width);
+      gap[row + static_cast<std::size_t>(x)] = pieces > 1;
     }
   return c19::dilate(gap, view.width, view.height, 1);
 }
