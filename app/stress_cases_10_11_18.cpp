@@ -140,7 +140,7 @@ std::vector<Row> depth_unprojection(const Context& context) {
   }
   for (const std::string depth : {"float", "24"}) {
     for (const double ratio : {1e2, 1e4, 1e6}) {
-      const std::string setting = "depth " + depth + " f/n " + key_number(ratio);
+      const std::string setting = "depth " + depth + " far_over_near " + key_number(ratio);
       nlohmann::json options = ray_options;
       options["depth"] = depth;
       options["far_over_near"] = ratio;
@@ -252,6 +252,17 @@ std::vector<Row> perspective_sweep(const Context& context) {
     // rounding), where the ratio of two noise levels (2.7 and 5.2) says nothing about the rays.
     rows.push_back(at_most(method, "perspective 90", "corner_over_centre_rmse",
                            corner_rmse / std::max(centre_rmse, kRmseFloorLsb), 1.5));
+    // sweep's screen-linear interpolation on the inclined planes (002 §5's caveat), reported: the
+    // Approx rows see it (measured RMSE 4.6 LSB full, 3.7 quick), the corner ratio does not (0.78:
+    // the error is not concentrated in the corners).
+    if (method_help(method).find("perspective_correction") == std::string::npos) continue;
+    const std::string setting = "perspective 90 perspective_correction false";
+    if (const auto off = render_or_refuse(rows, scene, method, {{"perspective_correction", false}}, setting, context)) {
+      rows.push_back(report(method, setting, "rmse_lsb", masked_error(*off, reference, edge).rmse_lsb));
+      rows.push_back(report(method, setting, "corner_over_centre_rmse",
+                            region_rmse(*off, reference, corner_region) /
+                                std::max(region_rmse(*off, reference, centre_region), kRmseFloorLsb)));
+    }
   }
   return rows;
 }
