@@ -1,5 +1,5 @@
-// Hard cases 12, 13 and 16 of shared/HARD-CASES.md: RTVR gradients, the cubic ray-cell intersection, NaN and Inf voxels.
-// The measured tables and the reasons for every failing row are in docs/stress.md (cases 12, 13, 16).
+// Hard cases 12, 13 and 16 of shared/HARD-CASES.md: RTVR gradients, the cubic ray-cell intersection, NaN and Inf
+// voxels. The measured tables and the reasons for every failing row are in docs/stress.md (cases 12, 13, 16).
 #include <algorithm>
 #include <array>
 #include <cmath>
@@ -104,6 +104,46 @@ void gradient_code_angles(std::vector<Row>& rows, const Context& context) {
   }
 }
 
+// The code's own share of the shading error, method-free (reported): the scene-default Phong
+// (ambient 0.25, diffuse 0.75, specular 0.25, headlight, two-sided, surface grey 0.9, lit colour
+// min(1, rgb D + S)) at the code's direction against the exact normal, over random normals with
+// |n.v| >= 0.1 (docs/shearwarp.md's "away from the silhouette": there a code can fall on the
+// other side of n.v = 0). The image rows below show how much the method adds to it.
+void gradient_code_shading(std::vector<Row>& rows, const Context& context) {
+  const int n = context.quick ? 100000 : 1000000;
+  const glm::dvec3 to_eye = glm::normalize(glm::dvec3(1.0, 2.0, 3.0));  // headlight: l = h = v
+  for (const int bits : {12, 14}) {
+    const voxellist::GradientCodec codec(bits);
+    for (const int shininess : {1, 64}) {
+      std::mt19937_64 rng(1250 + static_cast<unsigned>(bits));
+      std::normal_distribution<double> normal;
+      const auto shade = [&](glm::dvec3 nrm) {
+        if (glm::dot(nrm, to_eye) < 0.0) nrm = -nrm;
+        const double c = std::max(0.0, glm::dot(nrm, to_eye));
+        return std::min(1.0, 0.9 * (0.25 + 0.75 * c) + 0.25 * std::pow(c, shininess));
+      };
+      double sum = 0.0, worst = 0.0;
+      int kept = 0;
+      for (int i = 0; i < n; ++i) {
+        const double x = normal(rng);
+        const double y = normal(rng);
+        const double z = normal(rng);
+        const glm::dvec3 dir = glm::normalize(glm::dvec3(x, y, z));
+        if (std::abs(glm::dot(dir, to_eye)) < 0.1) continue;
+        const double d =
+            255.0 * std::abs(shade(glm::dvec3(codec.direction(codec.encode(glm::vec3(dir))))) - shade(dir));
+        sum += d * d;
+        worst = std::max(worst, d);
+        ++kept;
+      }
+      const std::string setting =
+          std::string(bits == 12 ? "12-bit octahedral" : "14-bit polar") + " shininess " + std::to_string(shininess);
+      rows.push_back(report("-", setting, "shading_rmse_lsb", std::sqrt(sum / std::max(1, kept))));
+      rows.push_back(report("-", setting, "shading_max_lsb", worst));
+    }
+  }
+}
+
 // The sphere distance field (phantom "sphere", iso |p| = 0.6) shaded with Phong at shininess 1
 // (the broad lobe: "diffuse") and 64, seen obliquely. Reference: `raycast` (exact first hit of the
 // trilinear interpolant, interpolated central-difference gradients): the same field and gradients,
@@ -112,8 +152,8 @@ void gradient_code_angles(std::vector<Row>& rows, const Context& context) {
 // 1 px of a coverage edge, HARD-CASES §2.1): over the whole image the background's zeros would
 // dilute it by the covered fraction (about 10%). The gated RMSE is over the interior, the covered
 // pixels more than 3 px from the silhouette: shearwarp's voxel-staircase outline, blurred by the
-// bilinear warp, reaches 2-3 px past the reference's (a splat-position error, case 4's business,
-// not shading); the 1 px §2.1 mask leaves that ring in, and its RMSE is reported beside.
+// bilinear warp, reaches 2-3 px past the reference's (a splat-position error, not a shading one);
+// the 1 px §2.1 mask leaves that ring in, and its RMSE is reported beside.
 void sphere_shading(std::vector<Row>& rows, const Context& context) {
   const int n = context.quick ? 64 : 128, image = context.quick ? 128 : 256;
   for (const int shininess : {1, 64}) {
@@ -144,17 +184,22 @@ void sphere_shading(std::vector<Row>& rows, const Context& context) {
       const KeptError e = kept_error(*out, *reference, keep);
       // The 12-bit code is the case; the 14-bit one is recorded beside it to show the code's share.
       const KeptError inner = kept_error(*out, *reference, interior);
-      if (bits == 12) rows.push_back(at_most("shearwarp", s, "rmse_lsb_interior", inner.rmse_lsb, limit));
-      else rows.push_back(report("shearwarp", s, "rmse_lsb_interior", inner.rmse_lsb));
+      if (bits == 12)
+        rows.push_back(at_most("shearwarp", s, "rmse_lsb_interior", inner.rmse_lsb, limit));
+      else
+        rows.push_back(report("shearwarp", s, "rmse_lsb_interior", inner.rmse_lsb));
       rows.push_back(report("shearwarp", s, "max_lsb_interior", inner.max_lsb));
+      rows.push_back(at_most("shearwarp", s, "nan_pixels", static_cast<double>(non_finite_pixels(*out)), 0.0));
       rows.push_back(report("shearwarp", s, "rmse_lsb_covered_off_silhouette", e.rmse_lsb));
       rows.push_back(report("shearwarp", s, "max_lsb_covered_off_silhouette", e.max_lsb));
-      rows.push_back(report("shearwarp", s, "rmse_lsb_whole_image", kept_error(*out, *reference, all_pixels(*out)).rmse_lsb));
+      rows.push_back(
+          report("shearwarp", s, "rmse_lsb_whole_image", kept_error(*out, *reference, all_pixels(*out)).rmse_lsb));
       const std::vector<char> got = covered(*out, 0.5f);
       std::size_t differ = 0;
       for (std::size_t i = 0; i < got.size(); ++i) differ += got[i] != cover[i];
-      rows.push_back(report("shearwarp", s, "coverage_mismatch_%", 100.0 * static_cast<double>(differ) /
-                                                                       static_cast<double>(std::max<std::size_t>(1, c19::count(cover)))));
+      rows.push_back(report(
+          "shearwarp", s, "coverage_mismatch_%",
+          100.0 * static_cast<double>(differ) / static_cast<double>(std::max<std::size_t>(1, c19::count(cover)))));
     }
   }
 }
@@ -168,15 +213,16 @@ void sphere_shading(std::vector<Row>& rows, const Context& context) {
 // column (pixel size = voxel spacing, n odd so the centre pixel is the centre column). Along an
 // axis the trilinear interpolant is piecewise linear between voxels, so its maximum is a voxel's
 // value: the MIP is exactly the column maximum, which a voxel-splatting method reproduces with no
-// interpolation at all. Gate: 0 LSB after rounding to 8 bits (the float images differ by shearwarp's
-// 12-bit classification, < 0.07 LSB; reported). Rotated view (30, 20): RMSE <= 6 LSB.
+// interpolation at all. Gate: 0 LSB after rounding to 8 bits; the float difference is reported
+// (shearwarp's 12-bit classification alone is up to 0.031 LSB). Rotated view (30, 20): RMSE <= 6 LSB.
 void blob_mip(std::vector<Row>& rows, const Context& context) {
   const int n = context.quick ? 65 : 129;
   struct ViewSpec {
     std::string name;
     double azimuth, elevation, zoom;
   };
-  const std::vector<ViewSpec> views = {{"blob axis", 0, 0, std::sqrt(3.0) * (n - 1) / n}, {"blob rotated", 30, 20, 1.0}};
+  const std::vector<ViewSpec> views = {{"blob axis", 0, 0, std::sqrt(3.0) * (n - 1) / n},
+                                       {"blob rotated", 30, 20, 1.0}};
   for (const ViewSpec& v : views) {
     Scene scene = scene_from({{"volume", {{"phantom", "blob"}, {"size", n}}},
                               {"mode", "mip"},
@@ -197,7 +243,8 @@ void blob_mip(std::vector<Row>& rows, const Context& context) {
       const double s = scene.window.normalise(std::exp(-glm::dot(p, p) / (2.0 * w * w)));
       return glm::dvec4(s);
     });
-    rows.push_back(report("raycast", v.name, "rmse_lsb_vs_analytic", kept_error(*reference, analytic, all_pixels(analytic)).rmse_lsb));
+    rows.push_back(report("raycast", v.name, "rmse_lsb_vs_analytic",
+                          kept_error(*reference, analytic, all_pixels(analytic)).rmse_lsb));
     for (const std::string& method : volume_methods()) {
       if (method == "raycast") continue;
       const auto out = render_or_refuse(rows, scene, method, nlohmann::json::object(), v.name, context);
@@ -211,7 +258,8 @@ void blob_mip(std::vector<Row>& rows, const Context& context) {
         rows.push_back(at_most(method, v.name, "rmse_lsb", e.rmse_lsb, 6.0));
         rows.push_back(report(method, v.name, "max_lsb", e.max_lsb));
       }
-      rows.push_back(report(method, v.name, "rmse_lsb_vs_analytic", kept_error(*out, analytic, all_pixels(analytic)).rmse_lsb));
+      rows.push_back(
+          report(method, v.name, "rmse_lsb_vs_analytic", kept_error(*out, analytic, all_pixels(analytic)).rmse_lsb));
     }
   }
 }
@@ -219,10 +267,10 @@ void blob_mip(std::vector<Row>& rows, const Context& context) {
 // Two Gaussian blobs on a float grid, a dimmer one (peak 0.6) in front of a brighter one (peak 1),
 // LMIP threshold 0.3: LMIP must show the front blob wherever its maximum along the ray reaches the
 // threshold, the back one elsewhere. Reference: analytic per ray (the blobs are far enough apart
-// that each one's maximum along the ray is its own closed form to < 1e-2, the other's tail there), which decides the correct blob;
-// a pixel picked the blob whose maximum its value is closer to. Pixels whose decision a small error could flip are left out (the analogue of
-// silhouettes): a front maximum within 0.04 of the threshold, or two candidate maxima within 0.04
-// of each other, and their 1 px neighbours (below). Gate: 0 wrong pixels (100% correct).
+// that each one's maximum along the ray is its own closed form to < 1e-2, the other's tail there), which decides the
+// correct blob; a pixel picked the blob whose maximum its value is closer to. Pixels whose decision a small error could
+// flip are left out (the analogue of silhouettes): a front maximum within 0.04 of the threshold, or two candidate
+// maxima within 0.04 of each other, and their 1 px neighbours (below). Gate: 0 wrong pixels (100% correct).
 void two_blob_lmip(std::vector<Row>& rows, const Context& context) {
   const int n = context.quick ? 64 : 96, image = context.quick ? 96 : 160;
   struct Blob {
@@ -237,7 +285,8 @@ void two_blob_lmip(std::vector<Row>& rows, const Context& context) {
       for (int i = 0; i < n; ++i) {
         const glm::dvec3 p = glm::dvec3(-1.0) + glm::dvec3(i, j, k) * (2.0 / (n - 1));
         double s = 0.0;
-        for (const Blob& b : blobs) s += b.peak * std::exp(-glm::dot(p - b.centre, p - b.centre) / (2.0 * b.width * b.width));
+        for (const Blob& b : blobs)
+          s += b.peak * std::exp(-glm::dot(p - b.centre, p - b.centre) / (2.0 * b.width * b.width));
         volume.set_value(volume.index(i, j, k), s);
       }
   Scene scene = volume_scene(std::move(volume), "case 12 two blobs", image);
@@ -275,8 +324,10 @@ void two_blob_lmip(std::vector<Row>& rows, const Context& context) {
         const std::size_t i = static_cast<std::size_t>(y) * image + x;
         maxima[i] = m;
         if (std::abs(m[front] - threshold) <= margin || std::abs(m[0] - m[1]) <= margin) continue;
-        if (m[front] > threshold) expected[i] = static_cast<int>(front);
-        else if (m[back] > threshold + margin) expected[i] = static_cast<int>(back);
+        if (m[front] > threshold)
+          expected[i] = static_cast<int>(front);
+        else if (m[back] > threshold + margin)
+          expected[i] = static_cast<int>(back);
       }
     // The decision edge is a discontinuity of the image, like a silhouette: pixels within 1 px of
     // a pixel with another label (undecidable counts as one) are left out, as HARD-CASES §2.1
@@ -313,12 +364,12 @@ void two_blob_lmip(std::vector<Row>& rows, const Context& context) {
 std::vector<Row> rtvr_gradients(const Context& context) {
   std::vector<Row> rows;
   gradient_code_angles(rows, context);
+  gradient_code_shading(rows, context);
   sphere_shading(rows, context);
   blob_mip(rows, context);
   two_blob_lmip(rows, context);
   return rows;
 }
-
 
 // ---- case 13: the cubic of Marmitt et al. 2004 in the ray-cell intersection ----
 
@@ -343,14 +394,19 @@ struct RootPair {
 
 RootPair reference_roots(const raycast::CellCorners& v, double iso, const std::array<Long, 3>& o,
                          const std::array<Long, 3>& d, Long end, bool start_inside) {
-  const auto inside = [&](Long t) { return trilinear(v, o[0] + t * d[0], o[1] + t * d[1], o[2] + t * d[2]) >= Long(iso); };
+  const auto inside = [&](Long t) {
+    return trilinear(v, o[0] + t * d[0], o[1] + t * d[1], o[2] + t * d[2]) >= Long(iso);
+  };
   // s(tau) = sum of the trilinear monomials; only the derivative's roots are needed here.
   const Long a1 = Long(v[1]) - v[0], a2 = Long(v[2]) - v[0], a3 = Long(v[4]) - v[0];
-  const Long a4 = Long(v[3]) - v[1] - v[2] + v[0], a5 = Long(v[5]) - v[1] - v[4] + v[0], a6 = Long(v[6]) - v[2] - v[4] + v[0];
+  const Long a4 = Long(v[3]) - v[1] - v[2] + v[0], a5 = Long(v[5]) - v[1] - v[4] + v[0],
+             a6 = Long(v[6]) - v[2] - v[4] + v[0];
   const Long a7 = Long(v[7]) - v[3] - v[5] - v[6] + v[1] + v[2] + v[4] - v[0];
-  const Long c1 = a1 * d[0] + a2 * d[1] + a3 * d[2] + a4 * (o[0] * d[1] + o[1] * d[0]) + a5 * (o[0] * d[2] + o[2] * d[0]) +
-                  a6 * (o[1] * d[2] + o[2] * d[1]) + a7 * (o[0] * o[1] * d[2] + o[0] * o[2] * d[1] + o[1] * o[2] * d[0]);
-  const Long c2 = a4 * d[0] * d[1] + a5 * d[0] * d[2] + a6 * d[1] * d[2] + a7 * (o[0] * d[1] * d[2] + o[1] * d[0] * d[2] + o[2] * d[0] * d[1]);
+  const Long c1 = a1 * d[0] + a2 * d[1] + a3 * d[2] + a4 * (o[0] * d[1] + o[1] * d[0]) +
+                  a5 * (o[0] * d[2] + o[2] * d[0]) + a6 * (o[1] * d[2] + o[2] * d[1]) +
+                  a7 * (o[0] * o[1] * d[2] + o[0] * o[2] * d[1] + o[1] * o[2] * d[0]);
+  const Long c2 = a4 * d[0] * d[1] + a5 * d[0] * d[2] + a6 * d[1] * d[2] +
+                  a7 * (o[0] * d[1] * d[2] + o[1] * d[0] * d[2] + o[2] * d[0] * d[1]);
   const Long c3 = a7 * d[0] * d[1] * d[2];
   std::vector<Long> at;
   for (int k = 0; k <= 64; ++k) at.push_back(end * k / 64);
@@ -374,7 +430,10 @@ RootPair reference_roots(const raycast::CellCorners& v, double iso, const std::a
     Long lo = i ? at[i - 1] : at[0], hi = at[i];
     for (int it = 0; it < 100 && i; ++it) {
       const Long mid = (lo + hi) / 2;
-      if (inside(mid) == state) lo = mid; else hi = mid;
+      if (inside(mid) == state)
+        lo = mid;
+      else
+        hi = mid;
     }
     (out.first ? out.second : out.first) = hi;
     if (out.second) break;
@@ -421,15 +480,16 @@ void tally(const Trial& t, Tally& out) {
 }
 
 // The method as the ray caster calls it (first_hit_grid): corners less iso, cell-local origin.
-std::optional<double> method_root(raycast::CellCorners v, double iso, const glm::dvec3& origin, const glm::dvec3& direction,
-                                  double end, bool start_inside) {
+std::optional<double> method_root(raycast::CellCorners v, double iso, const glm::dvec3& origin,
+                                  const glm::dvec3& direction, double end, bool start_inside) {
   for (double& c : v) c -= iso;
   return raycast::first_state_change(raycast::ray_cubic(v, origin, direction), end, start_inside);
 }
 
 // A trial in one cell with a cell-local ray; the start state is the reference's at tau = 0 (the
 // ray caster passes the state its previous cell ended in, which is the same).
-Trial cell_trial(const raycast::CellCorners& v, double iso, const glm::dvec3& origin, const glm::dvec3& direction, double end) {
+Trial cell_trial(const raycast::CellCorners& v, double iso, const glm::dvec3& origin, const glm::dvec3& direction,
+                 double end) {
   const std::array<Long, 3> o = {origin.x, origin.y, origin.z}, d = {direction.x, direction.y, direction.z};
   const bool start = trilinear(v, o[0], o[1], o[2]) >= Long(iso);
   Trial t;
@@ -514,11 +574,13 @@ class TrilinearField final : public phantoms::AnalyticField {
   explicit TrilinearField(std::shared_ptr<const Volume> volume) : volume_(std::move(volume)) {}
   double value(const glm::dvec3& world) const override {
     const glm::ivec3 dims = volume_->dims();
-    const glm::dvec3 p = glm::clamp((world - volume_->origin()) / volume_->spacing(), glm::dvec3(0.0), glm::dvec3(dims - 1));
+    const glm::dvec3 p =
+        glm::clamp((world - volume_->origin()) / volume_->spacing(), glm::dvec3(0.0), glm::dvec3(dims - 1));
     const glm::ivec3 c = glm::min(glm::ivec3(glm::floor(p)), dims - 2);
     const glm::dvec3 f = p - glm::dvec3(c);
     raycast::CellCorners v;
-    for (int k = 0; k < 8; ++k) v[static_cast<std::size_t>(k)] = volume_->value(c.x + (k & 1), c.y + (k >> 1 & 1), c.z + (k >> 2));
+    for (int k = 0; k < 8; ++k)
+      v[static_cast<std::size_t>(k)] = volume_->value(c.x + (k & 1), c.y + (k >> 1 & 1), c.z + (k >> 2));
     return static_cast<double>(trilinear(v, f.x, f.y, f.z));
   }
   std::string_view name() const override { return "trilinear"; }
@@ -545,7 +607,8 @@ void ml_iso_image(std::vector<Row>& rows, const Context& context) {
   const auto out = render_or_refuse(rows, scene, "raycast", nlohmann::json::object(), "ML iso", context);
   scene.analytic = std::make_shared<TrilinearField>(scene.volume);
   const double step = context.quick ? 0.05 : 0.02;
-  const auto reference = render_or_refuse(rows, scene, "raycast-analytic", {{"step", step}}, "ML iso reference", context);
+  const auto reference =
+      render_or_refuse(rows, scene, "raycast-analytic", {{"step", step}}, "ML iso reference", context);
   if (!out || !reference) return;
   const std::vector<char> cover = covered(*reference, 0.5f);
   // Both Tight bounds off the silhouette: the image is two-valued, so one silhouette pixel on the
@@ -556,7 +619,8 @@ void ml_iso_image(std::vector<Row>& rows, const Context& context) {
   const KeptError e = kept_error(*out, *reference, keep);
   rows.push_back(at_most("raycast", "ML iso", "rmse_lsb_off_silhouette", e.rmse_lsb, 1.0));
   rows.push_back(at_most("raycast", "ML iso", "max_lsb_off_silhouette", e.max_lsb, 3.0));
-  rows.push_back(report("raycast", "ML iso", "rmse_lsb_whole_image", kept_error(*out, *reference, all_pixels(*out)).rmse_lsb));
+  rows.push_back(
+      report("raycast", "ML iso", "rmse_lsb_whole_image", kept_error(*out, *reference, all_pixels(*out)).rmse_lsb));
   rows.push_back(at_most("raycast", "ML iso", "nan_pixels", static_cast<double>(non_finite_pixels(*out)), 0.0));
   const std::vector<char> got = covered(*out, 0.5f);
   std::size_t differ = 0;
@@ -587,7 +651,8 @@ std::vector<Row> cubic_intersection(const Context& context) {
         cells[i].exit[axis] = 1.0;
       }
     }
-    add_tally_rows(rows, "leading coefficient ~0", run_trials(group, [&](std::size_t i) { return random_trial(cells[i]); }));
+    add_tally_rows(rows, "leading coefficient ~0",
+                   run_trials(group, [&](std::size_t i) { return random_trial(cells[i]); }));
   }
   {
     // Near-double roots: s = a + b x y (independent of z), a ray from (0, 1, z0) along (1, -1, dz):
@@ -608,13 +673,14 @@ std::vector<Row> cubic_intersection(const Context& context) {
       setups[i].gap = gaps[i % gaps.size()];
     }
     add_tally_rows(rows, "near-double roots", run_trials(group, [&](std::size_t i) {
-      const Setup& s = setups[i];
-      raycast::CellCorners v;
-      for (int k = 0; k < 8; ++k) v[static_cast<std::size_t>(k)] = s.a + s.b * ((k & 1) && (k & 2) ? 1.0 : 0.0);
-      const glm::dvec3 d = glm::normalize(glm::dvec3(1.0, -1.0, s.dz));
-      const double half_u = 0.5 * s.gap * d.x;  // the gap along the ray, as a gap in u = x
-      return cell_trial(v, s.a + s.b * (0.25 - half_u * half_u), {0.0, 1.0, s.z0}, d, 1.0 / d.x);
-    }));
+                     const Setup& s = setups[i];
+                     raycast::CellCorners v;
+                     for (int k = 0; k < 8; ++k)
+                       v[static_cast<std::size_t>(k)] = s.a + s.b * ((k & 1) && (k & 2) ? 1.0 : 0.0);
+                     const glm::dvec3 d = glm::normalize(glm::dvec3(1.0, -1.0, s.dz));
+                     const double half_u = 0.5 * s.gap * d.x;  // the gap along the ray, as a gap in u = x
+                     return cell_trial(v, s.a + s.b * (0.25 - half_u * half_u), {0.0, 1.0, s.z0}, d, 1.0 / d.x);
+                   }));
   }
   {
     // A root exactly on the face two cells share: s = a + b x over x in [0, 2] (dyadic a, b, so
@@ -636,26 +702,26 @@ std::vector<Row> cubic_intersection(const Context& context) {
       s.dz = 0.3 * unit(rng) - 0.15;
     }
     add_tally_rows(rows, "root on a cell face", run_trials(group, [&](std::size_t i) {
-      const Setup& s = setups[i];
-      raycast::CellCorners a_cell, b_cell;
-      for (int k = 0; k < 8; ++k) {
-        a_cell[static_cast<std::size_t>(k)] = s.a + s.b * (k & 1);
-        b_cell[static_cast<std::size_t>(k)] = s.a + s.b * (1 + (k & 1));
-      }
-      const double iso = s.a + s.b;
-      const glm::dvec3 d = glm::normalize(glm::dvec3(1.0, s.dy, s.dz));
-      const glm::dvec3 o(0.0, s.y, s.z);
-      const double t_face = 1.0 / d.x;  // the DDA's t_max.x for this cell
-      Trial t;
-      t.started = true;
-      t.reference.first = 1.0L / Long(d.x);
-      t.method = method_root(a_cell, iso, o, d, t_face, false);
-      if (!t.method) {
-        const glm::dvec3 local = o + t_face * d - glm::dvec3(1.0, 0.0, 0.0);
-        if (auto tau = method_root(b_cell, iso, local, d, t_face, false)) t.method = t_face + *tau;
-      }
-      return t;
-    }));
+                     const Setup& s = setups[i];
+                     raycast::CellCorners a_cell, b_cell;
+                     for (int k = 0; k < 8; ++k) {
+                       a_cell[static_cast<std::size_t>(k)] = s.a + s.b * (k & 1);
+                       b_cell[static_cast<std::size_t>(k)] = s.a + s.b * (1 + (k & 1));
+                     }
+                     const double iso = s.a + s.b;
+                     const glm::dvec3 d = glm::normalize(glm::dvec3(1.0, s.dy, s.dz));
+                     const glm::dvec3 o(0.0, s.y, s.z);
+                     const double t_face = 1.0 / d.x;  // the DDA's t_max.x for this cell
+                     Trial t;
+                     t.started = true;
+                     t.reference.first = 1.0L / Long(d.x);
+                     t.method = method_root(a_cell, iso, o, d, t_face, false);
+                     if (!t.method) {
+                       const glm::dvec3 local = o + t_face * d - glm::dvec3(1.0, 0.0, 0.0);
+                       if (auto tau = method_root(b_cell, iso, local, d, t_face, false)) t.method = t_face + *tau;
+                     }
+                     return t;
+                   }));
   }
   {
     // A corner value equal to iso, the ray starting at that corner into the cell: s = iso at
@@ -672,7 +738,8 @@ std::vector<Row> cubic_intersection(const Context& context) {
       const glm::dvec3 d = glm::normalize(glm::dvec3(x, y, z));
       c.exit = d / std::max({d.x, d.y, d.z});
     }
-    add_tally_rows(rows, "corner value equal to iso", run_trials(group, [&](std::size_t i) { return random_trial(cells[i]); }));
+    add_tally_rows(rows, "corner value equal to iso",
+                   run_trials(group, [&](std::size_t i) { return random_trial(cells[i]); }));
   }
   {
     // A far ray origin: the random cells' rays started 1e3, 1e6 or 1e9 cells back along the ray
@@ -681,35 +748,36 @@ std::vector<Row> cubic_intersection(const Context& context) {
     // reference does the same in long double.
     const std::vector<RandomCell> cells = random_cells(group, 1308);
     const glm::dvec3 cell(37.0, 12.0, 5.0);
-    add_tally_rows(rows, "far ray origin", run_trials(group, [&](std::size_t i) {
-      const RandomCell& c = cells[i];
-      const glm::dvec3 span = c.exit - c.entry;
-      if (!(glm::length(span) > 1e-9)) return Trial{};
-      const glm::dvec3 d = span / glm::length(span);
-      const double distance = std::array<double, 3>{1e3, 1e6, 1e9}[i % 3];
-      const glm::dvec3 o = cell + c.entry - distance * d;
-      double t0 = -std::numeric_limits<double>::infinity(), t1 = std::numeric_limits<double>::infinity();
-      Long l0 = -std::numeric_limits<Long>::infinity(), l1 = std::numeric_limits<Long>::infinity();
-      for (int a = 0; a < 3; ++a) {
-        if (d[a] == 0.0) continue;
-        const double near_face = cell[a] + (d[a] > 0 ? 0.0 : 1.0), far_face = cell[a] + (d[a] > 0 ? 1.0 : 0.0);
-        t0 = std::max(t0, (near_face - o[a]) / d[a]);
-        t1 = std::min(t1, (far_face - o[a]) / d[a]);
-        l0 = std::max(l0, (Long(near_face) - o[a]) / d[a]);
-        l1 = std::min(l1, (Long(far_face) - o[a]) / d[a]);
-      }
-      if (!(t1 > t0) || !(l1 > l0)) return Trial{};
-      const std::array<Long, 3> lo = {o.x + l0 * d.x - cell.x, o.y + l0 * d.y - cell.y, o.z + l0 * d.z - cell.z};
-      const std::array<Long, 3> ld = {d.x, d.y, d.z};
-      const bool start = trilinear(c.v, lo[0], lo[1], lo[2]) >= Long(c.iso);
-      Trial t;
-      t.started = true;
-      t.reference = reference_roots(c.v, c.iso, lo, ld, l1 - l0, start);
-      if (t.reference.first) t.reference.first = *t.reference.first + l0;
-      if (t.reference.second) t.reference.second = *t.reference.second + l0;
-      if (auto tau = method_root(c.v, c.iso, o + t0 * d - cell, d, t1 - t0, start)) t.method = t0 + *tau;
-      return t;
-    }));
+    add_tally_rows(
+        rows, "far ray origin", run_trials(group, [&](std::size_t i) {
+          const RandomCell& c = cells[i];
+          const glm::dvec3 span = c.exit - c.entry;
+          if (!(glm::length(span) > 1e-9)) return Trial{};
+          const glm::dvec3 d = span / glm::length(span);
+          const double distance = std::array<double, 3>{1e3, 1e6, 1e9}[i % 3];
+          const glm::dvec3 o = cell + c.entry - distance * d;
+          double t0 = -std::numeric_limits<double>::infinity(), t1 = std::numeric_limits<double>::infinity();
+          Long l0 = -std::numeric_limits<Long>::infinity(), l1 = std::numeric_limits<Long>::infinity();
+          for (int a = 0; a < 3; ++a) {
+            if (d[a] == 0.0) continue;
+            const double near_face = cell[a] + (d[a] > 0 ? 0.0 : 1.0), far_face = cell[a] + (d[a] > 0 ? 1.0 : 0.0);
+            t0 = std::max(t0, (near_face - o[a]) / d[a]);
+            t1 = std::min(t1, (far_face - o[a]) / d[a]);
+            l0 = std::max(l0, (Long(near_face) - o[a]) / d[a]);
+            l1 = std::min(l1, (Long(far_face) - o[a]) / d[a]);
+          }
+          if (!(t1 > t0) || !(l1 > l0)) return Trial{};
+          const std::array<Long, 3> lo = {o.x + l0 * d.x - cell.x, o.y + l0 * d.y - cell.y, o.z + l0 * d.z - cell.z};
+          const std::array<Long, 3> ld = {d.x, d.y, d.z};
+          const bool start = trilinear(c.v, lo[0], lo[1], lo[2]) >= Long(c.iso);
+          Trial t;
+          t.started = true;
+          t.reference = reference_roots(c.v, c.iso, lo, ld, l1 - l0, start);
+          if (t.reference.first) t.reference.first = *t.reference.first + l0;
+          if (t.reference.second) t.reference.second = *t.reference.second + l0;
+          if (auto tau = method_root(c.v, c.iso, o + t0 * d - cell, d, t1 - t0, start)) t.method = t0 + *tau;
+          return t;
+        }));
   }
   ml_iso_image(rows, context);
   return rows;
@@ -749,7 +817,8 @@ std::vector<Row> non_finite_voxels(const Context& context) {
     const auto pick = [&] { return static_cast<std::size_t>(rng() % count); };
     for (std::size_t i = 0; i < count / 1000; ++i) dirty.set_value(pick(), std::numeric_limits<double>::quiet_NaN());
     for (std::size_t i = 0; i < count / 1000; ++i)
-      dirty.set_value(pick(), i % 2 ? -std::numeric_limits<double>::infinity() : std::numeric_limits<double>::infinity());
+      dirty.set_value(pick(),
+                      i % 2 ? -std::numeric_limits<double>::infinity() : std::numeric_limits<double>::infinity());
     for (std::size_t i = 0; i < count / 2000; ++i) dirty.set_value(pick(), i % 2 ? -1e38 : 1e38);
     for (std::size_t i = 0; i < count / 1000; ++i) {
       const double k = static_cast<double>(1 + rng() % (1u << 20));
@@ -759,8 +828,9 @@ std::vector<Row> non_finite_voxels(const Context& context) {
   const auto dirty_volume = std::make_shared<const Volume>(std::move(dirty));
   std::vector<Row> rows;
   rows.push_back(report("-", "", "nan_voxels", static_cast<double>(dirty_volume->range().nan_count)));
-  rows.push_back(report("-", "", "inf_voxels", static_cast<double>(dirty_volume->range().pos_inf_count +
-                                                                    dirty_volume->range().neg_inf_count)));
+  rows.push_back(
+      report("-", "", "inf_voxels",
+             static_cast<double>(dirty_volume->range().pos_inf_count + dirty_volume->range().neg_inf_count)));
   struct WindowSpec {
     std::string name;
     ValueWindow window;
@@ -786,8 +856,7 @@ std::vector<Row> non_finite_voxels(const Context& context) {
       scene->shading.enabled = true;
     }
     for (const Mode mode : {Mode::kDvr, Mode::kMip, Mode::kIso}) {
-      const std::string setting =
-          w.name + (mode == Mode::kDvr ? " dvr" : mode == Mode::kMip ? " mip" : " iso");
+      const std::string setting = w.name + (mode == Mode::kDvr ? " dvr" : mode == Mode::kMip ? " mip" : " iso");
       for (Scene* scene : {&dirty_scene, &clean_scene}) {
         scene->mode = mode;
         scene->transfer_function = mode == Mode::kMip ? grey_mip_tf() : dvr_tf;
@@ -798,14 +867,16 @@ std::vector<Row> non_finite_voxels(const Context& context) {
         rows.push_back(at_most(method, setting, "nan_pixels", static_cast<double>(non_finite_pixels(*out)), 0.0));
         const auto reference = render_guarded(rows, clean_scene, method, setting + " sanitised", context);
         if (!reference) continue;
-        rows.push_back(at_most(method, setting, "max_lsb_vs_sanitised", kept_error(*out, *reference, all_pixels(*out)).max_lsb, 1.0));
+        rows.push_back(at_most(method, setting, "max_lsb_vs_sanitised",
+                               kept_error(*out, *reference, all_pixels(*out)).max_lsb, 1.0));
         // The corruption shows: against the uncorrupted grid the image differs (so the gate above
         // is not met by a method that ignores the voxels' values).
         if (method == "raycast" && w.name == "nominal window") {
           Scene original = clean_scene;
           original.volume = std::make_shared<const Volume>(phantoms::make_phantom("marschner-lobb", 41).volume);
           if (const auto plain = render_guarded(rows, original, method, setting + " uncorrupted", context))
-            rows.push_back(report(method, setting, "max_lsb_vs_uncorrupted", kept_error(*out, *plain, all_pixels(*out)).max_lsb));
+            rows.push_back(
+                report(method, setting, "max_lsb_vs_uncorrupted", kept_error(*out, *plain, all_pixels(*out)).max_lsb));
         }
       }
     }
