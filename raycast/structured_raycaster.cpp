@@ -3,6 +3,7 @@
 // thread count.
 #include "raycast/structured_raycaster.h"
 
+#include <algorithm>
 #include <chrono>
 #include <limits>
 
@@ -156,6 +157,19 @@ std::optional<double> first_hit_grid(const GridField& field, const IndexRay& ray
     ++cells;
     field.corners(cell, v);
     for (double& c : v) c -= iso;
+    // A cell whose corners all lie on one side is wholly on that side (the interpolant is a convex
+    // combination of them), exactly, where the ray's cubic is not: its expanded coefficients may
+    // round a value that is exactly 0 at a face (a corner equal to the iso-value) to just below,
+    // and report crossings that do not exist (hvr stress, case 5). Such a cell either continues
+    // the state or, when the last cell's cubic rounded the shared face the other way, changes it
+    // at its entry.
+    const bool all_inside = std::all_of(v.begin(), v.end(), [](double c) { return c >= 0.0; });
+    const bool all_outside = std::all_of(v.begin(), v.end(), [](double c) { return c < 0.0; });
+    if (all_inside || all_outside) {
+      if (all_inside == start_inside) return true;
+      hit = t0;
+      return false;
+    }
     const glm::dvec3 local = ray.origin + t0 * ray.direction - glm::dvec3(cell);
     if (auto tau = first_state_change(ray_cubic(v, local, ray.direction), t1 - t0, start_inside)) {
       hit = t0 + *tau;

@@ -216,6 +216,33 @@ TEST(RaycastIso, IsoEqualToPlateauValue) {
   }
 }
 
+// Every voxel at or above an iso-value that some of them equal: the whole domain is inside, so no
+// ray crosses the surface and nothing shows. Between the 128 plateau and a brighter block the ray's
+// cubic, expanded, rounds the exact 0 at the 128 faces to just below it; the old code saw crossings
+// there (hvr stress case 5: 0.32% of the pixels); a cell whose corners all lie on one side is now
+// taken as wholly on it.
+TEST(RaycastIso, NoCrossingsInsideAPlateauAtTheIsoValue) {
+  Volume v(glm::ivec3(12), ScalarType::kUint8);
+  for (int k = 0; k < 12; ++k)
+    for (int j = 0; j < 12; ++j)
+      for (int i = 0; i < 12; ++i) {
+        const bool block = i >= 3 && i <= 7 && j >= 2 && j <= 8 && k >= 4;
+        v.set_value(v.index(i, j, k), block ? 255 : (i + j) % 5 == 0 ? 200 : 128);
+      }
+  int shown = 0;
+  for (const double azimuth : {30.0, 55.0, 120.0}) {
+    Scene scene = scene_for(Volume(v), 64, 64);
+    scene.window = ValueWindow{0.0, 255.0};
+    scene.mode = Mode::kIso;
+    scene.iso_value = static_cast<float>(128.0 / 255.0);
+    scene.camera.azimuth_deg = azimuth;
+    scene.camera.elevation_deg = 20.0;
+    const Image image = render(scene, "raycast");
+    for (const auto& p : image.pixels()) shown += p.a != 0.0f;
+  }
+  EXPECT_EQ(shown, 0);
+}
+
 // Empty and tiny volumes (HARD-CASES #17): no cell, or nothing opaque, gives exactly the background.
 TEST(Raycast, TinyAndEmptyVolumesGiveTheBackground) {
   const glm::vec4 background(0.1f, 0.2f, 0.05f, 0.5f);
