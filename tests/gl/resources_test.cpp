@@ -109,7 +109,10 @@ TEST(GlResources, RenderersReleaseEverythingOnEveryPath) {
     }
   };
   gl::shared_context(gl::ContextKind::kAuto)->make_current();
-  for (int i = 0; i < 3; ++i) cycle();  // warm-up: shader caches, driver pools
+  // Warm-up: shader caches, driver pools. Three cycles were not always enough: a loaded CI run
+  // (ctest -j2 beside other builds) climbed from 17.2 to a plateau of 18.3-18.8 MB only by cycle 10
+  // after them, where idle runs sit at 18.4 MB from the start; eight put the early window past that.
+  for (int i = 0; i < 8; ++i) cycle();
   gl::shared_context(gl::ContextKind::kAuto)->make_current();
   const LiveObjects objects_before = live_objects();
   std::vector<std::size_t> heap;  // in use after each cycle
