@@ -1,6 +1,7 @@
 // GL robustness: renderers release every GL object and all host memory on every path, including
 // exceptions, and an impossible request is a clear error, not a crash.
 #include <malloc.h>
+#include <stdlib.h>
 
 #include <algorithm>
 #include <ostream>
@@ -71,6 +72,12 @@ std::ostream& operator<<(std::ostream& o, const LiveObjects& n) {
 }
 
 TEST(GlResources, RenderersReleaseEverythingOnEveryPath) {
+  // llvmpipe's rasterizer threads hold one scene buffer more or less depending on timing, so with
+  // them the heap after a cycle takes two levels about 400 KiB apart (measured 18.2-18.9 MB beside
+  // another GL test), and two fresh-clone CI runs failed the gate below on that alone. Rasterizing
+  // on the calling thread makes it steady: 16.84-16.86 MB over 20 cycles in the same setting.
+  // It takes effect only before this process's first context; ctest runs each test alone.
+  setenv("LP_NUM_THREADS", "0", 0);
   if (auto why = test::context_missing("auto"); !why.empty()) GTEST_SKIP() << why;
   gl::register_methods();
   sweep::register_methods();
