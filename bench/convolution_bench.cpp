@@ -3,6 +3,7 @@
 // counter) and the CPU filters of core/image_filters.h on the same image. Skips without GL.
 #include <benchmark/benchmark.h>
 
+#include "bench/gl_bench.h"
 #include "core/image_filters.h"
 #include "core/scene.h"
 #include "gl/context.h"
@@ -71,12 +72,7 @@ const Setup& setup() {
 }
 
 void BM_GlConvolution(benchmark::State& state) {
-  try {
-    hvr::gl::shared_context(hvr::gl::ContextKind::kAuto);
-  } catch (const std::exception& e) {
-    state.SkipWithError(e.what());
-    return;
-  }
+  if (!hvr::bench::gl_available(state)) return;
   const hvr::FilterSpec spec = bench_spec(static_cast<int>(state.range(0)));
   state.SetLabel(label(spec));
   hvr::gl::PlaneConvolver convolver(hvr::gl::ContextKind::kAuto);

@@ -7,6 +7,7 @@
 
 #include <benchmark/benchmark.h>
 
+#include "bench/gl_bench.h"
 #include "core/metrics.h"
 #include "core/renderer.h"
 #include "core/scene.h"
@@ -45,12 +46,7 @@ const hvr::Image& reference(const std::string& key, const hvr::Scene& scene) {
 // range(2): 0 the multi-pass method (side both, boundary slices: the defaults), 1 boundary faces,
 // 2 the single pass (side exterior).
 void BM_GlIso(benchmark::State& state) {
-  try {
-    hvr::gl::shared_context(hvr::gl::ContextKind::kAuto);
-  } catch (const std::exception& e) {
-    state.SkipWithError(e.what());
-    return;
-  }
+  if (!hvr::bench::gl_available(state)) return;
   const std::string phantom = state.range(0) == 0 ? "marschner-lobb" : "blob";
   const bool shaded = state.range(1) != 2;
   const hvr::Scene scene = iso_scene(phantom, 0.5, shaded);

@@ -2,6 +2,7 @@
 // ms per frame for slice spacings and accumulation precisions. Skips when there is no GL context.
 #include <benchmark/benchmark.h>
 
+#include "bench/gl_bench.h"
 #include "core/renderer.h"
 #include "core/scene.h"
 #include "gl/context.h"
@@ -27,13 +28,7 @@ void BM_Slice2d(benchmark::State& state, bool interpolate) {
 }
 
 void run_slicer(benchmark::State& state, const char* method, const nlohmann::json& options) {
-  try {
-    hvr::gl::shared_context(hvr::gl::ContextKind::kAuto);
-  } catch (const std::exception& e) {
-    state.SkipWithError(e.what());
-    return;
-  }
-  hvr::gl::register_methods();
+  if (!hvr::bench::gl_available(state)) return;
   nlohmann::json doc = hvr::default_scene_json(static_cast<int>(state.range(0)));
   doc["image"] = {{"width", 512}, {"height", 512}};
   const hvr::Scene scene = hvr::parse_scene(doc, "<bench>", ".");

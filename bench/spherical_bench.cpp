@@ -6,6 +6,7 @@
 
 #include <benchmark/benchmark.h>
 
+#include "bench/gl_bench.h"
 #include "core/renderer.h"
 #include "core/scene.h"
 #include "gl/context.h"
@@ -27,13 +28,7 @@ hvr::Scene atmosphere_scene(int size) {
 
 void run(benchmark::State& state, const char* method, const char* precision) {
   if (std::string(method) == "slice3d") {
-    try {
-      hvr::gl::shared_context(hvr::gl::ContextKind::kAuto);
-    } catch (const std::exception& e) {
-      state.SkipWithError(e.what());
-      return;
-    }
-    hvr::gl::register_methods();
+    if (!hvr::bench::gl_available(state)) return;
   }
   hvr::raycast::register_methods();
   const hvr::Scene scene = atmosphere_scene(static_cast<int>(state.range(0)));

@@ -8,6 +8,7 @@
 
 #include <benchmark/benchmark.h>
 
+#include "bench/gl_bench.h"
 #include "core/renderer.h"
 #include "core/scene.h"
 #include "gl/context.h"
@@ -67,13 +68,7 @@ void run(benchmark::State& state, const char* method) {
   }
 }
 void BM_Slice3dClip(benchmark::State& state) {
-  try {
-    hvr::gl::shared_context(hvr::gl::ContextKind::kAuto);
-  } catch (const std::exception& e) {
-    state.SkipWithError(e.what());
-    return;
-  }
-  hvr::gl::register_methods();
+  if (!hvr::bench::gl_available(state)) return;
   run(state, "slice3d");
 }
 BENCHMARK(BM_Slice3dClip)->ArgName("clip")->DenseRange(0, 3)->Unit(benchmark::kMillisecond)->UseRealTime();

@@ -240,23 +240,12 @@ ExtractedObject object_from_voxels(std::vector<CodedVoxel> voxels, const Grid& g
     std::vector<std::uint32_t> start(keys + 1, 0);
     for (const CodedVoxel& v : voxels) ++start[key_for({v.x, v.y, v.z}) + 1];
     for (std::size_t n = 0; n < keys; ++n) start[n + 1] += start[n];
-    const std::size_t count = voxels.size();
-    list.words.resize(count);
-    list.attributes.value.resize(count);
-    list.attributes.gradient.resize(count);
-    list.attributes.magnitude.resize(count);
-    list.attributes.hidden.resize(count);
+    list.resize(voxels.size());
     std::vector<std::uint32_t> fill(start.begin(), start.end() - 1);
     for (const CodedVoxel& v : voxels) {
       const std::array<int, 3> p{v.x, v.y, v.z};
-      const std::uint32_t at = fill[key_for(p)]++;
-      list.words[at] = Packed::word(static_cast<unsigned>(p[static_cast<std::size_t>(axes[0])] % kTile),
-                                    static_cast<unsigned>(p[static_cast<std::size_t>(axes[1])] % kTile),
-                                    static_cast<unsigned>((v.value * 4095u + 32767u) / 65535u), 0);
-      list.attributes.value[at] = v.value;
-      list.attributes.gradient[at] = v.gradient;
-      list.attributes.magnitude[at] = v.magnitude;
-      list.attributes.hidden[at] = static_cast<std::uint8_t>(v.hidden >> (8 * axis));
+      list.store(fill[key_for(p)]++, static_cast<unsigned>(p[static_cast<std::size_t>(axes[0])]),
+                 static_cast<unsigned>(p[static_cast<std::size_t>(axes[1])]), v.value, v.gradient, v.magnitude, v.hidden);
     }
     append_tile_entries(list, start, nw, tiles_u, tiles_v, index);
   }

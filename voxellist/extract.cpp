@@ -148,25 +148,14 @@ RenderList build_copy(const std::vector<std::vector<Record>>& slices, std::uint1
     for (const Record& r : slices[k])
       if (r.object == object) ++start[key_of({r.i, r.j, static_cast<int>(k)}) + 1];
   for (std::size_t n = 0; n < keys; ++n) start[n + 1] += start[n];
-  list.words.resize(count);
-  list.attributes.value.resize(count);
-  list.attributes.gradient.resize(count);
-  list.attributes.magnitude.resize(count);
-  list.attributes.hidden.resize(count);
+  list.resize(count);
   std::vector<std::uint32_t> fill(start.begin(), start.end() - 1);
   for (std::size_t k = 0; k < slices.size(); ++k)
     for (const Record& r : slices[k]) {
       if (r.object != object) continue;
       const glm::ivec3 p{r.i, r.j, static_cast<int>(k)};
-      const std::uint32_t at = fill[key_of(p)]++;
-      // Until a LUT mode says otherwise, the renderable voxel carries the 12-bit value and, in
-      // the second channel, nothing (shear_warp.cpp rebuilds it per mode).
-      list.words[at] = Packed::word(static_cast<unsigned>(p[axes[0]] % kTile), static_cast<unsigned>(p[axes[1]] % kTile),
-                                    static_cast<unsigned>((r.value * 4095u + 32767u) / 65535u), 0);
-      list.attributes.value[at] = r.value;
-      list.attributes.gradient[at] = r.gradient;
-      list.attributes.magnitude[at] = r.magnitude;
-      list.attributes.hidden[at] = static_cast<std::uint8_t>(r.hidden >> (8 * axis));
+      list.store(fill[key_of(p)]++, static_cast<unsigned>(p[axes[0]]), static_cast<unsigned>(p[axes[1]]), r.value,
+                 r.gradient, r.magnitude, r.hidden);
     }
   append_tile_entries(list, start, nw, tiles_u, tiles_v, object);
   return list;

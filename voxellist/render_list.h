@@ -61,6 +61,26 @@ struct RenderList {
   std::vector<std::uint32_t> words;      // the renderable voxels
   Attributes attributes;
   std::size_t size() const { return words.size(); }
+
+  // Room for `count` voxels in the words and every attribute.
+  void resize(std::size_t count) {
+    words.resize(count);
+    attributes.value.resize(count);
+    attributes.gradient.resize(count);
+    attributes.magnitude.resize(count);
+    attributes.hidden.resize(count);
+  }
+  // Voxel `at`: its in-tile position (u, v), the 12-bit value in the word and, in the second
+  // channel, nothing until a mode fills it (shear_warp.cpp rebuilds it per mode); its attributes,
+  // and of `hidden` (copy a's bits at 8a) this copy's byte.
+  void store(std::uint32_t at, unsigned u, unsigned v, std::uint16_t value, std::uint16_t gradient, float magnitude,
+             std::uint32_t hidden) {
+    words[at] = Packed::word(u % kTile, v % kTile, (value * 4095u + 32767u) / 65535u, 0);
+    attributes.value[at] = value;
+    attributes.gradient[at] = gradient;
+    attributes.magnitude[at] = magnitude;
+    attributes.hidden[at] = static_cast<std::uint8_t>(hidden >> (8 * axis));
+  }
 };
 
 // Copy axis a: w = a, and (u, v) the other two axes in increasing order, so that scanning the
